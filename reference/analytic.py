@@ -1,0 +1,37 @@
+"""Exact solutions, referenced by name from case files and validators."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def free_fall(x0: np.ndarray, v0: np.ndarray, g: np.ndarray, t: float):
+    """Uniform gravity: x = x0 + v0 t + g t^2 / 2, v = v0 + g t."""
+    return x0 + v0 * t + 0.5 * g * t**2, v0 + g * t
+
+
+def hydrostatic_pressure(depth: np.ndarray, rest_density: float, g: float) -> np.ndarray:
+    """p = rho0 g (H - y), with depth = H - y (m); Pa."""
+    return rest_density * g * depth
+
+
+def poiseuille_series(y, t, L, nu, F, n_terms=200):
+    """Transient plane Poiseuille flow from rest between walls y = 0, L driven by body force F
+    (Morris, Fox & Zhu 1997 eq. 21): u = F/(2nu) y(L-y) - sum_n 4FL^2/(nu pi^3 (2n+1)^3)
+    sin((2n+1) pi y/L) exp(-(2n+1)^2 pi^2 nu t/L^2)."""
+    y = np.asarray(y, dtype=np.float64)
+    u = F / (2.0 * nu) * y * (L - y)
+    for n in range(n_terms):
+        k = 2 * n + 1
+        u = u - 4.0 * F * L**2 / (nu * np.pi**3 * k**3) * np.sin(k * np.pi * y / L) * np.exp(-(k**2) * np.pi**2 * nu * t / L**2)
+    return u
+
+
+def couette_series(y, t, L, nu, V0, n_terms=2000):
+    """Impulsively started plane Couette flow (upper wall at V0): u = V0 y/L +
+    sum_n 2V0/(n pi) (-1)^n sin(n pi y/L) exp(-nu n^2 pi^2 t/L^2) (Morris et al. 1997 eq. 22)."""
+    y = np.asarray(y, dtype=np.float64)
+    u = V0 * y / L
+    for n in range(1, n_terms + 1):
+        u = u + 2.0 * V0 / (n * np.pi) * (-1) ** n * np.sin(n * np.pi * y / L) * np.exp(-nu * n**2 * np.pi**2 * t / L**2)
+    return u

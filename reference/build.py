@@ -1,0 +1,196 @@
+"""build(case) -> Simulation: particles, settings, effects, constraints and validator from a resolved case.
+
+Particles sit at cell centres of a lattice with spacing dx: fluid blocks at lower + (i + 1/2) dx, wall
+particles in ``layers`` layers outside each walled side of the container (corners included). Every
+particle has the same mass m = rho0 / sum_j W(x_i - x_j) on the perfect lattice (equations.md §3.4),
+so the density summation gives rho0 exactly in the initial interior.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .boundaries import BOUNDARIES
+from .case import Case
+from .constraints import DomainBox
+from .context import SPHSettings
+from .effects import EFFECTS
+from .equation_of_state import EQUATIONS_OF_STATE
+from .params import CaseError
+from .smoothing_kernels import lattice_sum, make_kernel
+from .state import ParticleKind, ParticleState
+
+
+@dataclass
+class SimulationInfo:
+    """What an effect may need to know when it is built."""
+
+    dim: int
+    rest_density: float
+    support_radius: float
+    spacing: float
+
+
+def lattice(lower, upper, spacing) -> np.ndarray:
+    """Cell centres of the lattice filling the box [lower, upper] with cells of side ``spacing``."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    counts = np.maximum(np.round((upper - lower) / spacing).astype(int), 0)
+    axes = [lower[k] + (np.arange(counts[k]) + 0.5) * spacing for k in range(len(lower))]
+    grids = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grids], axis=1)
+
+
+def wall_particles(container_lower, container_upper, walls, layers, spacing) -> np.ndarray:
+    """Particles in ``layers`` layers outside each walled side of the container."""
+    lo = np.array(container_lower, float)
+    hi = np.array(container_upper, float)
+    thickness = layers * spacing
+    for side in walls:
+        k = "xyz".index(side[0])
+        if side[1] == "-":
+            lo[k] -= thickness
+        else:
+            hi[k] += thickness
+    pts = lattice(lo, hi, spacing)
+    inside = np.all((pts > np.asarray(container_lower)) & (pts < np.asarray(container_upper)), axis=1)
+    return pts[~inside]
+
+
+def build_state(case: Case, mass: float) -> ParticleState:
+    dx = case["sph"]["spacing"]
+    dim = case.dim
+    positions, velocities = [], []
+    for block in case["fluid_blocks"]:
+        pts = lattice(block["lower"], block["upper"], dx)
+        positions.append(pts)
+        velocities.append(np.tile(block["velocity"], (len(pts), 1)))
+    fluid = np.concatenate(positions)
+    vel = np.concatenate(velocities)
+    if len(fluid) == 0:
+        raise CaseError(case.file, "fluid_blocks", "<blocks>", "the fluid blocks hold no particle at this spacing")
+    kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
+    b = case["boundary"]
+    if b is not None and b["walls"]:
+        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
+        walls = wall_particles(b["container_lower"], b["container_upper"], b["walls"], layers, dx)
+        fluid = np.concatenate([fluid, walls])
+        vel = np.concatenate([vel, np.zeros((len(walls), dim))])
+        kinds.append(np.full(len(walls), ParticleKind.WALL, dtype=np.int8))
+    kind = np.concatenate(kinds)
+    return ParticleState(fluid, vel, np.full(len(fluid), mass), kind, time=case["time"]["start"])
+
+
+class SimulationStats:
+    """Counters that prove which shared quantities were built (tests read them)."""
+
+    def __init__(self):
+        self.neighbour_searches = 0
+        self.colour_field_builds = 0
+        self.force_evaluations = 0
+        self.limit = ""
+
+    def record(self, ctx):
+        self.force_evaluations += 1
+        self.neighbour_searches += ctx.computed.count("pairs")
+        self.colour_field_builds += ctx.computed.count("colour_field")
+
+
+class Simulation:
+    """Everything needed to advance a case: state, settings, effects, constraints, integrator."""
+
+    def __init__(self, case: Case, state, settings, effects, constraints, validator, variant="reference"):
+        from .integrate import INTEGRATORS
+
+        self.case = case
+        self.state = state
+        self.settings = settings
+        self.effects = effects
+        self.constraints = constraints
+        self.validator = validator
+        self.variant = variant
+        self.time_settings = case["time"]
+        self.integrator = INTEGRATORS[case["time"]["integrator"]]
+        self.previous_acceleration = None
+        self.previous_context = None
+        self.stats = SimulationStats()
+        self.n_steps = 0
+        b = case["boundary"]
+        self.crossed = np.zeros(state.n, dtype=bool)
+        self._walls = None if b is None else (np.array(b["container_lower"]), np.array(b["container_upper"]), b["walls"])
+
+    @property
+    def spacing(self) -> float:
+        return self.case["sph"]["spacing"]
+
+    def step(self, t_limit: float) -> float:
+        from .observables import wall_crossings
+
+        dt = self.integrator(self, t_limit)
+        for c in self.constraints:
+            c.apply(self.state)
+        if self._walls is not None:
+            self.crossed |= wall_crossings(self.state, *self._walls)
+        self.n_steps += 1
+        return dt
+
+    @property
+    def n_wall_crossings(self) -> int:
+        return int(self.crossed.sum())
+
+    @property
+    def n_left_domain(self) -> int:
+        return sum(getattr(c, "n_left", 0) for c in self.constraints)
+
+
+def build(case: Case, variant: str = "reference") -> Simulation:
+    """A ready-to-run Simulation of ``case`` with the given variant (only 'reference' here)."""
+    from .validators import VALIDATORS
+
+    if variant != "reference":
+        raise CaseError(case.file, "variant", variant, "unknown variant (available: reference)")
+    dim = case.dim
+    sph = case["sph"]
+    dx = sph["spacing"]
+    support = sph["support_factor"] * dx
+    rho0 = case["fluid"]["rest_density"]
+    density_kernel = make_kernel(sph["density_kernel"], support, dim)
+    mass = rho0 / lattice_sum(density_kernel, dx)
+    eos_params = dict(case["fluid"]["eos"])
+    eos_cls = EQUATIONS_OF_STATE[eos_params.pop("type")]
+    eos = eos_cls(rest_density=rho0, **eos_params)
+    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx)
+    effects = [EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info) for e in case["effects"]]
+    gravity = next((e for e in effects if e.name == "gravity"), None)
+    boundary = None
+    if case["boundary"] is not None:
+        b = case["boundary"]
+        if gravity is None:
+            def body_acceleration(time):
+                return np.zeros(dim)
+        else:
+            def body_acceleration(time):
+                return gravity.g * gravity.factor(time)
+        boundary = BOUNDARIES[b["type"]](body_acceleration=body_acceleration, no_slip=b["no_slip"])
+    dom = case["domain"]
+    periodic = np.array(dom["periodic"], dtype=bool)
+    lengths = np.where(periodic, np.array(dom["upper"]) - np.array(dom["lower"]), 0.0)
+    settings = SPHSettings(
+        dim=dim,
+        support_radius=support,
+        density_kernel=density_kernel,
+        eos=eos,
+        boundary=boundary,
+        periodic_lengths=lengths if periodic.any() else None,
+        periodic_lower=np.array(dom["lower"]) if periodic.any() else None,
+        colour_kernel=make_kernel("poly6", support, dim),
+    )
+    state = build_state(case, mass)
+    constraints = [DomainBox(dom["lower"], dom["upper"], dom["periodic"])]
+    validator = None
+    if case["validation"] is not None:
+        v = case["validation"]
+        validator = VALIDATORS[v["type"]]({k: val for k, val in v.items() if k not in ("type", "tolerances")}, case)
+    return Simulation(case, state, settings, effects, constraints, validator, variant)

@@ -1,0 +1,340 @@
+"""Case files: one TOML file per case, checked against one schema, with tiers and overrides.
+
+A case names its geometry, fluid, discretisation, effects, time stepping, validation (observables,
+reference data, tolerances and sources) and tiers. Defaults live here, once. Unknown keys, missing keys,
+wrong types and non-physical values are refused with a :class:`CaseError` whose message is one line
+naming the file, the key and the value.
+
+Overrides are ``{"dotted.key": value}``: ``sph.spacing``, ``time.end``, ``fluid.eos.stiffness``,
+``effects.<type>.<param>`` (the effect is addressed by its type), ``validation.tolerances.<metric>.max``.
+A tier (``[tiers.coarse]``) is a named set of overrides applied before the user's.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .params import REQUIRED, CaseError, Param, non_negative, positive, resolve_table
+
+CASES_DIR = Path(__file__).parent / "cases"
+DATA_DIR = CASES_DIR / "data"
+
+SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
+INTEGRATORS = ("symplectic_euler", "leapfrog_kdk")
+
+SCHEMA: dict[str, dict[str, Param]] = {
+    "case": {
+        "name": Param("str", doc="case name (equals the file stem)"),
+        "description": Param("str", doc="one line shown by `skelsph cases`"),
+        "dimension": Param("int", check=lambda v: None if v in (2, 3) else "must be 2 or 3"),
+        "group": Param("str", "canonical", doc="canonical | stability | control | eulerian"),
+        "sources": Param("strs", [], doc="literature the case and its data come from"),
+    },
+    "time": {
+        "start": Param("float", 0.0, "s", check=non_negative),
+        "end": Param("float", unit="s", check=positive),
+        "integrator": Param("str", "symplectic_euler", choices=INTEGRATORS),
+        "step": Param("str", "adaptive", choices=("adaptive", "fixed")),
+        "dt": Param("float", 0.0, "s", "fixed time step (step = 'fixed')", check=non_negative),
+        "cfl_number": Param("float", 0.25, doc="dt <= C h^/(c+|v|max)", check=positive),
+        "viscous_number": Param("float", 0.125, doc="dt <= C h^2/nu", check=positive),
+        "force_number": Param("float", 0.25, doc="dt <= C sqrt(h^/|a|max)", check=positive),
+        "max_dt": Param("float", math.inf, "s", check=positive),
+        "output_interval": Param("float", unit="s", doc="time between written frames", check=positive),
+        "observe_interval": Param("float", 0.0, "s", "time between observations (0: every output)", check=non_negative),
+    },
+    "fluid": {
+        "rest_density": Param("float", unit="kg/m^3", check=positive),
+        "eos": Param("table", {"type": "ideal_gas", "stiffness": 1.0}),
+    },
+    "sph": {
+        "spacing": Param("float", unit="m", doc="initial particle spacing dx", check=positive),
+        "support_factor": Param("float", 2.0, doc="support_radius / spacing", check=positive),
+        "density_kernel": Param("str", "poly6"),
+    },
+    "domain": {
+        "lower": Param("vector", unit="m"),
+        "upper": Param("vector", unit="m"),
+        "periodic": Param("bools", None, doc="per axis; default all false"),
+    },
+    "boundary": {
+        "type": Param("str", "adami2012", choices=("adami2012",)),
+        "container_lower": Param("vector", unit="m", doc="inner corner of the walled container"),
+        "container_upper": Param("vector", unit="m"),
+        "walls": Param("strs", doc="sides that carry wall particles", choices=SIDES),
+        "layers": Param("int", 0, doc="wall particle layers (0: ceil(support/spacing))", check=non_negative),
+        "no_slip": Param("bool", True),
+    },
+    "fluid_block": {
+        "lower": Param("vector", unit="m"),
+        "upper": Param("vector", unit="m"),
+        "velocity": Param("vector", None, "m/s"),
+    },
+    "validation": {
+        "type": Param("str", doc="validator name (reference.validators)"),
+        "tolerances": Param("table", {}),
+    },
+}
+
+EOS_SCHEMA = {
+    "ideal_gas": {
+        "type": Param("str"),
+        "stiffness": Param("float", unit="m^2/s^2", doc="k in p = k(rho - rho0); c = sqrt(k)", check=positive),
+        "clamp_negative": Param("bool", False),
+    },
+    "tait": {
+        "type": Param("str"),
+        "sound_speed": Param("float", unit="m/s", check=positive),
+        "gamma": Param("float", 7.0, check=positive),
+        "clamp_negative": Param("bool", False),
+    },
+}
+
+TOLERANCE_SCHEMA = {
+    "max": Param("float", None, doc="pass when value <= max"),
+    "min": Param("float", None, doc="pass when value >= min"),
+}
+
+TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "effects", "validation", "tiers")
+
+
+@dataclass
+class Case:
+    """A resolved case: every key present, defaults filled, values checked."""
+
+    name: str
+    file: str
+    tier: str | None
+    data: dict  # the resolved tables (what case.toml in a run directory holds)
+
+    @property
+    def dim(self) -> int:
+        return self.data["case"]["dimension"]
+
+    def __getitem__(self, key):
+        return self.data[key]
+
+    @property
+    def hash(self) -> str:
+        blob = json.dumps(self.data, sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def effect(self, type_name: str) -> dict | None:
+        for e in self.data["effects"]:
+            if e["type"] == type_name:
+                return e
+        return None
+
+
+def case_path(name_or_path: str | Path) -> Path:
+    """A case by name (``dam_break_2d``, searched under reference/cases/) or by path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    matches = sorted(CASES_DIR.rglob(f"{name_or_path}.toml"))
+    if not matches:
+        raise CaseError(str(name_or_path), "case", str(name_or_path), "no such case (see `skelsph cases`)")
+    return matches[0]
+
+
+def available_cases() -> list[Path]:
+    return sorted(CASES_DIR.rglob("*.toml"))
+
+
+def read_toml(path: Path) -> dict:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise CaseError(str(path), "file", str(path), "case file does not exist") from None
+    except OSError as exc:
+        raise CaseError(str(path), "file", str(path), f"cannot be read ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(str(path), "toml", "<file>", f"malformed TOML: {exc}") from None
+
+
+def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> None:
+    parts = key.split(".")
+    if not all(parts):
+        raise CaseError(file, key, value, f"{origin} names no key")
+    if parts[0] == "effects":
+        if len(parts) != 3:
+            raise CaseError(file, key, value, f"{origin}: effects are set as effects.<type>.<parameter>")
+        for effect in raw.get("effects", []):
+            if isinstance(effect, dict) and effect.get("type") == parts[1]:
+                effect[parts[2]] = value
+                return
+        raise CaseError(file, key, value, f"{origin} names no effect of this case (effect {parts[1]!r} is not declared)")
+    node = raw
+    for depth, part in enumerate(parts[:-1]):
+        if part not in node:
+            # allow creating tables the schema knows (e.g. a tolerance entry), refuse others
+            if parts[0] == "validation" and depth >= 1:
+                node[part] = {}
+            else:
+                raise CaseError(file, key, value, f"{origin} names no key of this case")
+        node = node[part]
+        if not isinstance(node, dict):
+            raise CaseError(file, key, value, f"{origin} names no key of this case")
+    leaf = parts[-1]
+    section = parts[0]
+    allowed = leaf in node
+    if not allowed and len(parts) == 2 and section in SCHEMA and leaf in SCHEMA[section]:
+        allowed = True
+    if not allowed and section == "fluid" and len(parts) == 3 and parts[1] == "eos":
+        allowed = True
+    if not allowed and section == "validation":
+        allowed = True
+    if not allowed:
+        raise CaseError(file, key, value, f"{origin} names no key of this case")
+    node[leaf] = value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key=value`` from the command line; value parsed as a TOML value (number, bool, list, "str")."""
+    if "=" not in text:
+        raise CaseError("--set", text, text, "expected key=value")
+    key, value = text.split("=", 1)
+    key = key.strip()
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key, parsed
+
+
+def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: dict | None = None) -> Case:
+    """Load, apply the tier's overrides then ``overrides``, and check every key."""
+    path = case_path(name_or_path)
+    file = path.name
+    raw = read_toml(path)
+    for key in raw:
+        if key not in TOP_LEVEL:
+            raise CaseError(file, key, "<table>", f"unknown top-level key (known: {', '.join(TOP_LEVEL)})")
+    tiers = raw.pop("tiers", {})
+    if not isinstance(tiers, dict) or not all(isinstance(t, dict) for t in tiers.values()):
+        raise CaseError(file, "tiers", tiers, "expected tables [tiers.<name>] of overrides")
+    if tier is not None:
+        if tier not in tiers:
+            raise CaseError(file, "tier", tier, f"no such tier (this case has: {', '.join(sorted(tiers)) or 'none'})")
+        for key, value in tiers[tier].items():
+            _apply_override(raw, key, value, file, f"tier '{tier}'")
+    for key, value in (overrides or {}).items():
+        _apply_override(raw, key, value, file, "override")
+    data = resolve(raw, file)
+    data["tiers"] = {name: dict(t) for name, t in tiers.items()}
+    return Case(name=data["case"]["name"], file=str(path), tier=tier, data=data)
+
+
+def resolve(raw: dict, file: str) -> dict:
+    """Check ``raw`` against the schema and return the resolved tables."""
+    from .effects import EFFECTS
+    from .smoothing_kernels import KERNELS
+    from .validators import VALIDATORS
+
+    raw = copy.deepcopy(raw)
+    out: dict[str, Any] = {}
+    for section in ("case", "time", "fluid", "sph", "domain"):
+        if section not in raw:
+            raise CaseError(file, section, "<missing>", "required table is missing")
+    case = resolve_table(file, "case", raw["case"], SCHEMA["case"], None)
+    dim = case["dimension"]
+    out["case"] = case
+    t = resolve_table(file, "time", raw["time"], SCHEMA["time"], dim)
+    if t["end"] <= t["start"]:
+        raise CaseError(file, "time.end", t["end"], f"end time must be after the start ({t['start']})")
+    if t["step"] == "fixed" and t["dt"] <= 0:
+        raise CaseError(file, "time.dt", t["dt"], "a fixed time step needs dt > 0")
+    if t["observe_interval"] == 0.0:
+        t["observe_interval"] = t["output_interval"]
+    out["time"] = t
+    fluid = resolve_table(file, "fluid", raw["fluid"], SCHEMA["fluid"], dim)
+    eos = fluid["eos"]
+    eos_type = eos.get("type")
+    if eos_type not in EOS_SCHEMA:
+        raise CaseError(file, "fluid.eos.type", eos_type, f"unknown equation of state (known: {', '.join(EOS_SCHEMA)})")
+    fluid["eos"] = resolve_table(file, "fluid.eos", eos, EOS_SCHEMA[eos_type], dim)
+    out["fluid"] = fluid
+    sph = resolve_table(file, "sph", raw["sph"], SCHEMA["sph"], dim)
+    if sph["density_kernel"] not in KERNELS:
+        raise CaseError(file, "sph.density_kernel", sph["density_kernel"], f"unknown smoothing kernel (known: {', '.join(KERNELS)})")
+    out["sph"] = sph
+    dom = resolve_table(file, "domain", raw["domain"], SCHEMA["domain"], dim)
+    if dom["periodic"] is None:
+        dom["periodic"] = [False] * dim
+    if len(dom["periodic"]) != dim:
+        raise CaseError(file, "domain.periodic", dom["periodic"], f"expected {dim} entries")
+    for k in range(dim):
+        if dom["upper"][k] <= dom["lower"][k]:
+            raise CaseError(file, "domain.upper", dom["upper"], "each upper bound must exceed the lower bound")
+    out["domain"] = dom
+    if "boundary" in raw:
+        b = resolve_table(file, "boundary", raw["boundary"], SCHEMA["boundary"], dim)
+        for side in b["walls"]:
+            if "xyz".index(side[0]) >= dim:
+                raise CaseError(file, "boundary.walls", b["walls"], f"side {side!r} does not exist in {dim}D")
+        for k in range(dim):
+            if b["container_upper"][k] <= b["container_lower"][k]:
+                raise CaseError(file, "boundary.container_upper", b["container_upper"], "must exceed container_lower")
+        out["boundary"] = b
+    else:
+        out["boundary"] = None
+    blocks = raw.get("fluid_blocks")
+    if not isinstance(blocks, list) or not blocks:
+        raise CaseError(file, "fluid_blocks", blocks if blocks is not None else "<missing>", "at least one [[fluid_blocks]] is required")
+    out["fluid_blocks"] = []
+    for n, block in enumerate(blocks):
+        b = resolve_table(file, f"fluid_blocks[{n}]", block, SCHEMA["fluid_block"], dim)
+        if b["velocity"] is None:
+            b["velocity"] = [0.0] * dim
+        for k in range(dim):
+            if b["upper"][k] <= b["lower"][k]:
+                raise CaseError(file, f"fluid_blocks[{n}].upper", b["upper"], "each upper bound must exceed the lower bound")
+        out["fluid_blocks"].append(b)
+    effects = raw.get("effects", [])
+    if not isinstance(effects, list):
+        raise CaseError(file, "effects", effects, "expected [[effects]] tables")
+    out["effects"] = []
+    seen = set()
+    for n, effect in enumerate(effects):
+        if not isinstance(effect, dict) or "type" not in effect:
+            raise CaseError(file, f"effects[{n}].type", "<missing>", "every effect needs a type")
+        etype = effect["type"]
+        if etype not in EFFECTS:
+            raise CaseError(file, f"effects[{n}].type", etype, f"unknown effect type (known: {', '.join(sorted(EFFECTS))})")
+        if etype in seen:
+            raise CaseError(file, f"effects[{n}].type", etype, "effect declared twice")
+        seen.add(etype)
+        spec = {"type": Param("str"), **EFFECTS[etype].parameters}
+        out["effects"].append(resolve_table(file, f"effects.{etype}", effect, spec, dim))
+    if "validation" in raw:
+        v = raw["validation"]
+        if not isinstance(v, dict) or "type" not in v:
+            raise CaseError(file, "validation.type", "<missing>", "validation needs a type")
+        vtype = v["type"]
+        if vtype not in VALIDATORS:
+            raise CaseError(file, "validation.type", vtype, f"unknown validator (known: {', '.join(sorted(VALIDATORS))})")
+        spec = {"type": Param("str"), "tolerances": Param("table", {}), **VALIDATORS[vtype].parameters}
+        val = resolve_table(file, "validation", v, spec, dim)
+        tols = {}
+        for metric, tol in val["tolerances"].items():
+            tols[metric] = resolve_table(file, f"validation.tolerances.{metric}", tol, TOLERANCE_SCHEMA, dim)
+            if tols[metric]["max"] is None and tols[metric]["min"] is None:
+                raise CaseError(file, f"validation.tolerances.{metric}", tol, "needs max or min")
+        unknown = set(tols) - set(VALIDATORS[vtype].metrics)
+        if unknown:
+            m = sorted(unknown)[0]
+            raise CaseError(file, f"validation.tolerances.{m}", tols[m], f"validator {vtype} has no such metric (known: {', '.join(VALIDATORS[vtype].metrics)})")
+        val["tolerances"] = tols
+        out["validation"] = val
+    else:
+        out["validation"] = None
+    return out

@@ -1,0 +1,160 @@
+"""Command line: ``skelsph run | validate | cases | report``.
+
+Bad input (a case file, an override, a tier) prints one line ``error: FILE: key 'K' = VALUE: reason``
+and exits with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .params import CaseError
+
+
+def _overrides(pairs: list[str]) -> dict:
+    from .case import parse_override
+
+    return dict(parse_override(p) for p in pairs or [])
+
+
+def cmd_cases(args) -> int:
+    from .case import available_cases, read_toml
+
+    for path in available_cases():
+        raw = read_toml(path)
+        c = raw.get("case", {})
+        print(f"{path.stem:28s} {c.get('dimension', '?')}D  {c.get('group', 'canonical'):10s} {c.get('description', '')}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .case import load_case
+    from .run import run_case
+
+    case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
+    out = Path(args.out or f"runs/{case.name}-{args.tier}")
+    result = run_case(case, out, variant=args.variant, frames=not args.no_frames)
+    _print_table([result])
+    print(f"results in {out}")
+    return 0 if result["passed"] else 1
+
+
+def _print_table(results: list[dict]) -> None:
+    rows = [("case", "metric", "value", "tolerance", "pass")]
+    for r in results:
+        for name, m in r["metrics"].items():
+            tol = m["tolerance"]
+            if tol is None:
+                tol_s = "-"
+            else:
+                parts = []
+                if tol.get("min") is not None:
+                    parts.append(f">= {tol['min']:.4g}")
+                if tol.get("max") is not None:
+                    parts.append(f"<= {tol['max']:.4g}")
+                tol_s = ", ".join(parts)
+            v = m["value"]
+            v_s = "-" if v is None else f"{v:.4g}"
+            ok = {True: "PASS", False: "FAIL", None: "info"}[m["passed"]]
+            rows.append((r["case"], name, v_s, tol_s, ok))
+        rows.append((r["case"], "(wall time, s)", f"{r['wall_seconds']:.1f}", "-", "info"))
+    widths = [max(len(row[k]) for row in rows) for k in range(5)]
+    for row in rows:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
+
+
+def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = None, frames: bool = True) -> list[dict]:
+    """Run ``cases`` (default: every case with a validation table) and write validation.json."""
+    from .case import available_cases, load_case, read_toml
+    from .output import write_json
+    from .run import run_case
+
+    if not cases:
+        cases = [p.stem for p in available_cases() if "validation" in read_toml(p)
+                 and read_toml(p).get("case", {}).get("group", "canonical") == "canonical"]
+    loaded = [load_case(name, tier=tier, overrides=overrides) for name in cases]  # refuse bad input first
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for case in loaded:
+        results.append(run_case(case, out / case.name, frames=frames))
+        print(f"  {case.name}: {'passed' if results[-1]['passed'] else 'FAILED'} "
+              f"({results[-1]['wall_seconds']:.1f} s)", file=sys.stderr)
+    summary = {"tier": tier, "passed": all(r["passed"] for r in results),
+               "cases": {r["case"]: {"passed": r["passed"], "run_dir": r["case"], "metrics": r["metrics"],
+                                     "wall_seconds": r["wall_seconds"], "n_fluid": r["n_fluid"],
+                                     "particle_steps_per_second": r["particle_steps_per_second"]} for r in results}}
+    write_json(out / "validation.json", summary)
+    return results
+
+
+def cmd_validate(args) -> int:
+    out = Path(args.out or f"runs/validate-{args.tier}")
+    results = validate(args.cases, args.tier, out, _overrides(args.set), frames=not args.no_frames)
+    _print_table(results)
+    print(f"validation written to {out / 'validation.json'}")
+    return 0 if all(r["passed"] for r in results) else 1
+
+
+def cmd_report(args) -> int:
+    from .figures import validation_figures
+
+    out = Path(args.out)
+    runs = out / "runs"
+    if args.from_results:
+        runs = Path(args.from_results)
+        results = [json.loads((d / "metrics.json").read_text()) for d in sorted(runs.iterdir()) if (d / "metrics.json").exists()]
+    else:
+        results = validate(args.cases, args.tier, runs)
+    figures = validation_figures(runs, out)
+    _print_table(results)
+    print(f"report: {len(figures)} figures and validation results in {out}")
+    return 0 if all(r["passed"] for r in results) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="skelsph", description="controllable SPH: reference, validation, reports")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run one case and write its results directory")
+    p.add_argument("case", help="case name (see `skelsph cases`) or path to a .toml file")
+    p.add_argument("--tier", default="coarse")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key (repeatable)")
+    p.add_argument("--out", help="results directory (default runs/CASE-TIER)")
+    p.add_argument("--variant", default="reference")
+    p.add_argument("--no-frames", action="store_true", help="write no .vtp frames")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="run cases, print the metric table, exit 1 on any failure")
+    p.add_argument("cases", nargs="*")
+    p.add_argument("--tier", default="coarse")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--out")
+    p.add_argument("--no-frames", action="store_true")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("cases", help="list the cases")
+    p.set_defaults(func=cmd_cases)
+
+    p = sub.add_parser("report", help="validate and draw the validation figures")
+    p.add_argument("cases", nargs="*")
+    p.add_argument("--tier", default="coarse")
+    p.add_argument("--out", default="reports/latest")
+    p.add_argument("--from-results", help="rebuild figures from saved run directories, without simulating")
+    p.set_defaults(func=cmd_report)
+
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CaseError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

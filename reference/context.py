@@ -1,0 +1,143 @@
+"""StepContext: the quantities that several effects share within one force evaluation.
+
+Each shared quantity (neighbour pairs, density, pressure, colour field, velocity seen by viscous terms)
+is a lazily computed property: it is built on first use and at most once per context, and a context
+lives for exactly one force evaluation. So a case that declares no effect needing neighbours runs no
+neighbour search, and a case without surface tension never builds the colour field.
+``ctx.computed`` lists what was built, in order, so tests can prove both statements.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .neighbours import Pairs, find_pairs
+from .smoothing_kernels import SmoothingKernel
+from .state import ParticleState
+
+
+@dataclass
+class SPHSettings:
+    """Discretisation settings shared by all effects of one simulation.
+
+    support_radius : m (kernels vanish beyond it); smoothing_length = support_radius / 2
+    density_kernel : kernel of the density summation (paper eq. (7): poly6)
+    eos : equation of state object (reference.equation_of_state)
+    boundary : wall model (reference.boundaries) or None
+    periodic_lengths : (d,) periods, 0 for bounded axes, m
+    periodic_lower : (d,) lower corner of the periodic box, m
+    """
+
+    dim: int
+    support_radius: float
+    density_kernel: SmoothingKernel | None
+    eos: object | None
+    boundary: object | None = None
+    periodic_lengths: np.ndarray | None = None
+    periodic_lower: np.ndarray | None = None
+    colour_kernel: SmoothingKernel | None = None
+
+    @property
+    def smoothing_length(self) -> float:
+        """Monaghan's smoothing length h^ = support / 2 (used by CFL and artificial viscosity), m."""
+        return 0.5 * self.support_radius
+
+
+class StepContext:
+    """Shared, lazily built quantities for one evaluation of the accelerations of ``state``."""
+
+    def __init__(self, state: ParticleState, settings: SPHSettings):
+        self.state = state
+        self.settings = settings
+        self.computed: list[str] = []
+
+    def _mark(self, name: str) -> None:
+        self.computed.append(name)
+
+    # ---- shortcuts -------------------------------------------------------------------------------
+    @property
+    def density_kernel(self) -> SmoothingKernel:
+        return self.settings.density_kernel
+
+    @property
+    def eos(self):
+        return self.settings.eos
+
+    @property
+    def smoothing_length(self) -> float:
+        return self.settings.smoothing_length
+
+    # ---- shared quantities ------------------------------------------------------------------------
+    @cached_property
+    def pairs(self) -> Pairs:
+        """All directed neighbour pairs within the support radius (self excluded)."""
+        self._mark("pairs")
+        s = self.settings
+        return find_pairs(self.state.position, s.support_radius, s.periodic_lengths, s.periodic_lower)
+
+    @cached_property
+    def fluid_pairs(self) -> Pairs:
+        """The pairs (i, j) whose first particle i is fluid: the only ones forces need, since walls do
+        not move under forces. Sums over them give zero rows for wall particles."""
+        self._mark("fluid_pairs")
+        pairs = self.pairs
+        keep = self.state.fluid[pairs.i]
+        if np.all(keep):
+            return pairs
+        return Pairs(pairs.i[keep], pairs.j[keep], pairs.r_ij[keep], pairs.distance[keep], pairs.n)
+
+    @cached_property
+    def _density_pressure(self) -> tuple[np.ndarray, np.ndarray]:
+        self._mark("density")
+        st = self.state
+        pairs = self.pairs
+        W = self.density_kernel.value(pairs.distance)
+        w0 = float(self.density_kernel.value(np.zeros(1))[0])
+        # paper eq. (7), Müller 2003 eq. 3: rho_i = sum_j m_j W(x_i - x_j, h), self term included
+        rho = pairs.sum(st.mass[pairs.j] * W, self_values=st.mass * w0)
+        p = self.eos.pressure(rho)
+        if self.settings.boundary is not None and not np.all(st.fluid):
+            rho, p = self.settings.boundary.wall_pressure_density(self, rho, p)
+        return rho, p
+
+    @property
+    def density(self) -> np.ndarray:
+        """(n,) density, kg/m^3: summation for fluid, boundary model for walls."""
+        return self._density_pressure[0]
+
+    @property
+    def pressure(self) -> np.ndarray:
+        """(n,) pressure from the EOS (fluid) and the boundary model (walls), Pa."""
+        return self._density_pressure[1]
+
+    @cached_property
+    def viscous_velocity(self) -> np.ndarray:
+        """(n, d) velocity used by viscous terms; walls get the boundary model's no-slip velocity."""
+        self._mark("viscous_velocity")
+        if self.settings.boundary is None or np.all(self.state.fluid):
+            return self.state.velocity
+        return self.settings.boundary.viscous_velocity(self)
+
+    @cached_property
+    def colour_field(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Müller 2003 §3.3 colour field over fluid particles with the poly6 kernel.
+
+        Returns (c, n, laplacian): c_i = sum_j V_j W_ij (self included), n_i = sum_j V_j grad W_ij
+        (points into the fluid), laplacian_i = sum_j V_j lap W_ij (self included). Units 1, 1/m, 1/m^2.
+        """
+        self._mark("colour_field")
+        st = self.state
+        pairs = self.pairs
+        kernel = self.settings.colour_kernel
+        fluid_j = st.fluid[pairs.j]
+        volume = st.mass / self.density
+        Vj = np.where(fluid_j, volume[pairs.j], 0.0)
+        self_volume = np.where(st.fluid, volume, 0.0)
+        zero = np.zeros(1)
+        c = pairs.sum(Vj * kernel.value(pairs.distance), self_volume * kernel.value(zero)[0])
+        normal = pairs.sum(Vj[:, None] * kernel.gradient(pairs.r_ij, pairs.distance))
+        lap = pairs.sum(Vj * kernel.laplacian(pairs.distance), self_volume * kernel.laplacian(zero)[0])
+        return c, normal, lap

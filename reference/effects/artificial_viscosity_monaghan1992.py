@@ -1,0 +1,46 @@
+"""Artificial viscosity, Monaghan 1992 (ARA&A 30:543, eq. 4.1-4.2):
+
+a_i = -sum_j m_j Pi_ij grad W_ij,
+Pi_ij = (-alpha c mu_ij + beta mu_ij^2) / rho_bar_ij  if v_ij . r_ij < 0, else 0,
+mu_ij = h^ v_ij . r_ij / (|r_ij|^2 + 0.01 h^^2),
+
+c the EOS sound speed, rho_bar the pair mean density, h^ the smoothing length (support / 2).
+Equivalent kinematic viscosity nu ~ alpha h^ c / (2(d + 2)) (Monaghan 2005). Walls enter with their
+own (prescribed) velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..params import Param, non_negative
+from ..smoothing_kernels import KERNELS, make_kernel
+from .base import Effect
+
+SINGULARITY_GUARD = 0.01
+
+
+class ArtificialViscosityMonaghan1992(Effect):
+    name = "artificial_viscosity_monaghan1992"
+    parameters = {
+        "alpha": Param("float", doc="linear coefficient (dimensionless)", check=non_negative),
+        "beta": Param("float", 0.0, doc="quadratic coefficient (dimensionless)", check=non_negative),
+        "kernel": Param("str", "spiky", doc="kernel whose gradient is used", choices=tuple(KERNELS)),
+    }
+
+    def __init__(self, params, sim):
+        super().__init__(params, sim)
+        self.alpha, self.beta = params["alpha"], params["beta"]
+        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
+
+    def acceleration(self, ctx):
+        pairs = ctx.fluid_pairs
+        i, j = pairs.i, pairs.j
+        v, m, rho = ctx.state.velocity, ctx.state.mass, ctx.density
+        h = ctx.smoothing_length
+        v_dot_r = np.einsum("ij,ij->i", v[i] - v[j], pairs.r_ij)
+        mu = h * np.minimum(v_dot_r, 0.0) / (pairs.distance**2 + SINGULARITY_GUARD * h**2)
+        c = ctx.eos.sound_speed
+        pi_ij = (-self.alpha * c * mu + self.beta * mu**2) / (0.5 * (rho[i] + rho[j]))
+        grad = self.kernel.gradient(pairs.r_ij, pairs.distance)
+        return -pairs.sum((m[j] * pi_ij)[:, None] * grad)

@@ -1,0 +1,106 @@
+"""Run outputs: frames as .vtp with a .pvd series index, the raw final state as .npz, JSON files.
+
+Every file is written to a temporary name and renamed into place, so a run that fails or is killed
+never leaves a half-written file, and files already written stay intact.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, obj) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_json_default) + "\n").encode())
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def points3(position: np.ndarray) -> np.ndarray:
+    if position.shape[1] == 3:
+        return position
+    return np.column_stack([position, np.zeros(len(position))])
+
+
+def write_frame(path: Path, state) -> None:
+    """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, kind, mass."""
+    import pyvista as pv
+
+    cloud = pv.PolyData(points3(state.position))
+    cloud.point_data["velocity"] = points3(state.velocity)
+    cloud.point_data["density"] = state.density
+    cloud.point_data["pressure"] = state.pressure
+    cloud.point_data["kind"] = state.kind.astype(np.int32)
+    cloud.point_data["mass"] = state.mass
+    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
+    cloud.save(str(tmp))
+    os.replace(tmp, path)
+
+
+def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
+    """ParaView series index: one DataSet per (time, relative file name)."""
+    lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]
+    for t, name in entries:
+        lines.append(f'    <DataSet timestep="{t:.9g}" part="0" file={quoteattr(name)}/>')
+    lines += ["  </Collection>", "</VTKFile>", ""]
+    atomic_write_bytes(path, "\n".join(lines).encode())
+
+
+def write_state(path: Path, state) -> None:
+    """Final state: arrays position, velocity, density, pressure, mass, kind and scalar time."""
+    tmp = Path(path).with_name(f".tmp_{Path(path).stem}.npz")
+    np.savez(tmp, position=state.position, velocity=state.velocity, density=state.density,
+             pressure=state.pressure, mass=state.mass, kind=state.kind, time=np.float64(state.time))
+    os.replace(tmp, path)
+
+
+def load_state(path: Path):
+    from .state import ParticleState
+
+    z = np.load(path)
+    return ParticleState(z["position"], z["velocity"], z["mass"], z["kind"], float(z["time"]), z["density"], z["pressure"])
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                             text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def library_versions() -> dict[str, str]:
+    import numpy
+    import scipy
+
+    from . import __version__
+
+    out = {"python": sys.version.split()[0], "numpy": numpy.__version__, "scipy": scipy.__version__,
+           "skelsph": __version__}
+    try:
+        import numba
+
+        out["numba"] = numba.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return out

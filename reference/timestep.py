@@ -1,0 +1,43 @@
+"""Time-step selection (equations.md §8).
+
+Adaptive: dt = min over the limits the declared effects impose and the force limit
+  acoustic CFL   dt <= C_cfl h^ / (c + |v|_max)       (pressure effects; Monaghan 1992)
+  viscous        dt <= C_visc h^2 / nu                 (viscosity effects; Morris et al. 1997)
+  capillary      dt <= sqrt(rho0 h^3 / (2 pi sigma))   (surface tension; Brackbill et al. 1992)
+  force          dt <= C_force sqrt(h^ / |a|_max)      (every case with accelerations; Monaghan 1992)
+  max_dt         the case's upper bound
+with h^ = support_radius / 2 the smoothing length. Fixed: dt from the case.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def time_step_limits(ctx, effects, acceleration: np.ndarray, time_settings: dict) -> dict[str, float]:
+    """All limits, by name, in seconds."""
+    limits: dict[str, float] = {}
+    for effect in effects:
+        for name, value in effect.time_step_limits(ctx, time_settings).items():
+            limits[name] = min(value, limits.get(name, math.inf))
+    fluid = ctx.state.fluid
+    if np.any(fluid):
+        amax = float(np.sqrt((acceleration[fluid] ** 2).sum(axis=1)).max())
+        if amax > 0.0:
+            limits["force"] = time_settings["force_number"] * math.sqrt(ctx.smoothing_length / amax)
+    if math.isfinite(time_settings["max_dt"]):
+        limits["max_dt"] = time_settings["max_dt"]
+    return limits
+
+
+def choose_time_step(ctx, effects, acceleration, time_settings) -> tuple[float, str]:
+    """(dt, name of the governing limit)."""
+    if time_settings["step"] == "fixed":
+        return time_settings["dt"], "fixed"
+    limits = time_step_limits(ctx, effects, acceleration, time_settings)
+    if not limits:
+        raise ValueError("adaptive time step: no effect imposes a limit; set time.step = 'fixed' and time.dt")
+    name = min(limits, key=limits.get)
+    return limits[name], name

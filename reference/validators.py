@@ -1,0 +1,237 @@
+"""Validators: named checks that compare a run with an exact solution or literature data.
+
+A case's ``[validation]`` table names one validator, its parameters (data files, geometry) and the
+tolerances of its metrics, so the tests, the CLI and the report read the same numbers. A validator
+``observe``s the simulation every ``time.observe_interval`` (observations are saved with the run) and
+``evaluate``s the run at the end into named metric values. Figures are drawn from the saved
+observations and state, never from a live simulation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import analytic, observables
+from .case import DATA_DIR
+from .params import CaseError, Param, non_negative, positive
+
+
+def load_data(file: str, case_file: str, key: str) -> tuple[np.ndarray, str]:
+    """A literature CSV from reference/cases/data (``#`` header lines hold source and convention)."""
+    path = DATA_DIR / file
+    if not path.exists():
+        raise CaseError(case_file, key, file, f"reference data file not found in {DATA_DIR}")
+    header = "".join(line[1:] for line in path.read_text().splitlines() if line.startswith("#"))
+    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=1, ndmin=2)
+    return data, header.strip()
+
+
+class Validator:
+    name = "validator"
+    parameters: dict[str, Param] = {}
+    metrics: tuple[str, ...] = ()
+
+    def __init__(self, params: dict, case):
+        self.params = params
+        self.case = case
+
+    def observe(self, sim) -> dict:
+        return {"t": sim.state.time}
+
+    def evaluate(self, sim, history: list[dict]) -> dict[str, float]:
+        raise NotImplementedError
+
+
+class FreeFallExact(Validator):
+    """Gravity only: every particle follows x0 + v0 t + g t^2/2 (analytic.free_fall)."""
+
+    name = "free_fall_exact"
+    metrics = ("position_rel_error", "velocity_rel_error", "neighbour_searches")
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        self.initial = None
+
+    def observe(self, sim):
+        if self.initial is None:
+            self.initial = (sim.state.position.copy(), sim.state.velocity.copy(), sim.state.time)
+        return {"t": sim.state.time}
+
+    def evaluate(self, sim, history):
+        x0, v0, t0 = self.initial
+        g = next(e for e in sim.effects if e.name == "gravity").g
+        t = sim.state.time - t0
+        x, v = analytic.free_fall(x0, v0, g, t)
+        f = sim.state.fluid
+        dx = np.abs(sim.state.position[f] - x[f]).max() / np.abs(x[f]).max()
+        dv = np.abs(sim.state.velocity[f] - v[f]).max() / np.abs(v[f]).max()
+        return {"position_rel_error": float(dx), "velocity_rel_error": float(dv),
+                "neighbour_searches": float(sim.stats.neighbour_searches)}
+
+
+class HydrostaticExact(Validator):
+    """Fluid at rest in a walled tank: p = rho0 g (H - y) with H the fill height.
+
+    Metrics (all pressures relative to rho0 g H, evaluated on the final state; speed over the
+    observations after ``settle_time``):
+      pressure_l1           mean |p - p_exact| over fluid particles
+      pressure_linf_interior max |p - p_exact| over fluid more than 2 support radii below the surface
+      bottom_pressure_error |mean p - mean p_exact| over the fluid layer within dx of the floor
+      max_speed             max |v| / sqrt(g H)
+      wall_crossings        fluid particles ever found beyond a wall
+    """
+
+    name = "hydrostatic_exact"
+    parameters = {
+        "fill_height": Param("float", unit="m", doc="H: initial height of the fluid column", check=positive),
+        "settle_time": Param("float", 0.0, "s", "observations after this time count for max_speed", check=non_negative),
+    }
+    metrics = ("pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings")
+
+    def observe(self, sim):
+        return {"t": sim.state.time, "max_speed": observables.max_speed(sim.state),
+                "kinetic_energy": observables.kinetic_energy(sim.state)}
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        b = case["boundary"]
+        if b is None:
+            raise CaseError(case.file, "boundary", "<missing>", "hydrostatic_exact needs a walled container")
+        self.up = case.dim - 1
+        self.floor = b["container_lower"][self.up]
+        self.H = params["fill_height"]
+
+    def errors(self, state, rho0, g, support):
+        """Pressure errors of ``state`` relative to rho0 g H (pure function of the state)."""
+        y = state.position[state.fluid, self.up] - self.floor
+        p = state.pressure[state.fluid]
+        scale = rho0 * g * self.H
+        exact = analytic.hydrostatic_pressure(self.H - y, rho0, g)
+        err = np.abs(p - exact) / scale
+        interior = y < self.H - 2.0 * support
+        bottom = y < self.case["sph"]["spacing"]
+        return {
+            "pressure_l1": float(err.mean()),
+            "pressure_linf_interior": float(err[interior].max()),
+            "bottom_pressure_error": float(abs(p[bottom].mean() - exact[bottom].mean()) / scale),
+        }
+
+    def evaluate(self, sim, history):
+        g = float(np.linalg.norm(next(e for e in sim.effects if e.name == "gravity").g))
+        out = self.errors(sim.state, sim.settings.eos.rest_density, g, sim.settings.support_radius)
+        settled = [h["max_speed"] for h in history if h["t"] >= self.params["settle_time"]]
+        out["max_speed"] = float(max(settled) / math.sqrt(g * self.H)) if settled else math.nan
+        out["wall_crossings"] = float(sim.n_wall_crossings)
+        return out
+
+
+class DamBreakMartinMoyce(Validator):
+    """2D collapse of a water column (width a, height n^2 a) against Martin & Moyce 1952.
+
+    Front: Z = x_front / a against T = t sqrt(2 g / a) (n^2 = 2). Because the experiment's t = 0 is
+    uncertain (gate opening), one time shift s is fitted so that Z_data(T) ~ Z_sim(T - s) on the data
+    with Z <= fit_z_max; pass needs s in the tolerance band (physically [0, 0.35]).
+      front_shift, front_mean_abs_dz, front_max_abs_dz (after the shift),
+      front_mean_abs_dz_unshifted, front_max_abs_dz_unshifted,
+      front_speed_rel_error: |dZ/dT_sim / dZ/dT_data - 1| fitted over speed_z_range,
+      residual_mean_abs_dh, residual_max_abs_dh: H = eta / (n^2 a) at the back wall against the data,
+      wall_crossings.
+    """
+
+    name = "dam_break_martin_moyce"
+    parameters = {
+        "column_width": Param("float", unit="m", doc="a", check=positive),
+        "height_ratio": Param("float", 2.0, doc="n^2 = initial height / a", check=positive),
+        "gravity": Param("float", 9.81, "m/s^2", check=positive),
+        "front_data": Param("str", doc="CSV (T, Z) in reference/cases/data"),
+        "residual_data": Param("str", "", doc="CSV (T, H) in reference/cases/data; empty: not checked"),
+        "fit_z_max": Param("float", 3.8, doc="front data with Z <= this enter the shift fit", check=positive),
+        "shift_search": Param("floats", [-1.0, 1.0], doc="interval searched for the shift s (T units)"),
+        "speed_z_range": Param("floats", [2.0, 3.5], doc="Z range of the front-speed fit"),
+    }
+    metrics = (
+        "front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_mean_abs_dz_unshifted",
+        "front_max_abs_dz_unshifted", "front_speed_rel_error", "front_speed", "residual_mean_abs_dh",
+        "residual_max_abs_dh", "wall_crossings",
+    )
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        self.front, _ = load_data(params["front_data"], case.file, "validation.front_data")
+        self.residual = None
+        if params["residual_data"]:
+            self.residual, _ = load_data(params["residual_data"], case.file, "validation.residual_data")
+        b = case["boundary"]
+        if b is None:
+            raise CaseError(case.file, "boundary", "<missing>", "dam_break_martin_moyce needs a back wall and a floor")
+        self.back_wall = b["container_lower"][0]
+        self.floor = b["container_lower"][case.dim - 1]
+        a, g = params["column_width"], params["gravity"]
+        self.time_scale = math.sqrt(params["height_ratio"] * g / a)  # T = t sqrt(n^2 g / a)
+
+    def observe(self, sim):
+        dx = sim.spacing
+        a = self.params["column_width"]
+        st = sim.state
+        x = observables.front_position(st, 0, self.back_wall, dx)
+        eta = observables.column_height(st, 0, self.case.dim - 1, self.back_wall, self.floor, 2 * dx, dx)
+        return {"t": st.time, "T": st.time * self.time_scale, "Z": x / a,
+                "H": eta / (self.params["height_ratio"] * a)}
+
+    @staticmethod
+    def _speed(T, Z, lo, hi):
+        sel = (Z >= lo) & (Z <= hi)
+        if np.count_nonzero(sel) < 2:
+            return math.nan
+        return float(np.polyfit(T[sel], Z[sel], 1)[0])
+
+    def evaluate(self, sim, history):
+        T = np.array([h["T"] for h in history])
+        Z = np.maximum.accumulate(np.array([h["Z"] for h in history]))  # front position is monotone
+        Hs = np.array([h["H"] for h in history])
+        Td, Zd = self.front[:, 0], self.front[:, 1]
+        sel = Zd <= self.params["fit_z_max"]
+        Td, Zd = Td[sel], Zd[sel]
+
+        def model(s):  # simulated Z at data times shifted by s; before release the front is at Z = 1
+            return np.interp(Td - s, T, Z, left=1.0, right=np.nan)
+
+        def cost(s):
+            dz = model(s) - Zd
+            return float(np.mean(dz**2)) if np.all(np.isfinite(dz)) else math.inf
+
+        lo, hi = self.params["shift_search"]
+        grid = np.linspace(lo, hi, int(round((hi - lo) / 0.002)) + 1)
+        costs = np.array([cost(s) for s in grid])
+        s_best = float(grid[int(np.argmin(costs))])
+        from scipy.optimize import minimize_scalar
+
+        res = minimize_scalar(cost, bounds=(max(lo, s_best - 0.004), min(hi, s_best + 0.004)), method="bounded")
+        s = float(res.x) if res.fun <= costs.min() else s_best
+        dz = np.abs(model(s) - Zd)
+        dz0 = np.abs(model(0.0) - Zd)
+        zlo, zhi = self.params["speed_z_range"]
+        data_speed = self._speed(Td if len(Td) else self.front[:, 0], Zd, zlo, zhi)
+        sim_speed = self._speed(T, Z, zlo, zhi)
+        out = {
+            "front_shift": s,
+            "front_mean_abs_dz": float(dz.mean()),
+            "front_max_abs_dz": float(dz.max()),
+            "front_mean_abs_dz_unshifted": float(np.nanmean(dz0)),
+            "front_max_abs_dz_unshifted": float(np.nanmax(dz0)),
+            "front_speed": sim_speed,
+            "front_speed_rel_error": abs(sim_speed / data_speed - 1.0),
+            "wall_crossings": float(sim.n_wall_crossings),
+        }
+        if self.residual is not None:
+            Tr, Hr = self.residual[:, 0], self.residual[:, 1]
+            within = Tr <= T.max()
+            dh = np.abs(np.interp(Tr[within], T, Hs) - Hr[within])
+            out["residual_mean_abs_dh"] = float(dh.mean()) if len(dh) else math.nan
+            out["residual_max_abs_dh"] = float(dh.max()) if len(dh) else math.nan
+        return out
+
+
+VALIDATORS: dict[str, type[Validator]] = {v.name: v for v in (FreeFallExact, HydrostaticExact, DamBreakMartinMoyce)}

@@ -186,8 +186,10 @@ def build(case: Case, variant: str = "reference") -> Simulation:
         periodic_lengths=lengths if periodic.any() else None,
         periodic_lower=np.array(dom["lower"]) if periodic.any() else None,
         colour_kernel=make_kernel("poly6", support, dim),
+        density_form=sph["density"],
     )
     state = build_state(case, mass)
+    state.density[:] = rho0  # initial density (the continuity form integrates it from here)
     constraints = [DomainBox(dom["lower"], dom["upper"], dom["periodic"])]
     validator = None
     if case["validation"] is not None:

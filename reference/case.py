@@ -58,6 +58,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "spacing": Param("float", unit="m", doc="initial particle spacing dx", check=positive),
         "support_factor": Param("float", 2.0, doc="support_radius / spacing", check=positive),
         "density_kernel": Param("str", "poly6"),
+        "density": Param("str", "summation", doc="summation (paper eq. 7) or continuity (d rho/dt)",
+                         choices=("summation", "continuity")),
     },
     "domain": {
         "lower": Param("vector", unit="m"),

@@ -39,6 +39,7 @@ class SPHSettings:
     periodic_lengths: np.ndarray | None = None
     periodic_lower: np.ndarray | None = None
     colour_kernel: SmoothingKernel | None = None
+    density_form: str = "summation"
 
     @property
     def smoothing_length(self) -> float:
@@ -93,15 +94,29 @@ class StepContext:
     def _density_pressure(self) -> tuple[np.ndarray, np.ndarray]:
         self._mark("density")
         st = self.state
-        pairs = self.pairs
-        W = self.density_kernel.value(pairs.distance)
-        w0 = float(self.density_kernel.value(np.zeros(1))[0])
-        # paper eq. (7), Müller 2003 eq. 3: rho_i = sum_j m_j W(x_i - x_j, h), self term included
-        rho = pairs.sum(st.mass[pairs.j] * W, self_values=st.mass * w0)
+        if self.settings.density_form == "continuity":
+            rho = st.density.copy()  # integrated in time from density_rate
+        else:
+            pairs = self.pairs
+            W = self.density_kernel.value(pairs.distance)
+            w0 = float(self.density_kernel.value(np.zeros(1))[0])
+            # paper eq. (7), Müller 2003 eq. 3: rho_i = sum_j m_j W(x_i - x_j, h), self term included
+            rho = pairs.sum(st.mass[pairs.j] * W, self_values=st.mass * w0)
         p = self.eos.pressure(rho)
         if self.settings.boundary is not None and not np.all(st.fluid):
             rho, p = self.settings.boundary.wall_pressure_density(self, rho, p)
         return rho, p
+
+    @cached_property
+    def density_rate(self) -> np.ndarray:
+        """Continuity equation (Monaghan 1992 eq. 2.8; equations.md §2.1 alternative), kg/m^3/s:
+        d rho_i/dt = sum_j m_j (v_i - v_j) . grad_i W(x_i - x_j, h); walls enter with their velocity.
+        Zero on wall particles (their density comes from the boundary model)."""
+        self._mark("density_rate")
+        pairs = self.fluid_pairs
+        v, m = self.state.velocity, self.state.mass
+        grad = self.density_kernel.gradient(pairs.r_ij, pairs.distance)
+        return pairs.sum(m[pairs.j] * np.einsum("ij,ij->i", v[pairs.i] - v[pairs.j], grad))
 
     @property
     def density(self) -> np.ndarray:

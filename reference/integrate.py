@@ -7,7 +7,8 @@
     state <- constraints(state)                     # domain box
 
 Integrators (equations.md §8):
-* symplectic_euler: v <- v + dt a(x^n, v^n); x <- x + dt v   (SPlisHSPlasH WCSPH)
+* symplectic_euler: v <- v + dt a(x^n, v^n); [rho <- rho + dt drho/dt(x^n, v^{n+1})]; x <- x + dt v
+  (SPlisHSPlasH WCSPH; the bracket only with the continuity density form)
 * leapfrog_kdk: v^{n+1/2} = v^n + dt/2 a^n; x^{n+1} = x^n + dt v^{n+1/2};
   a^{n+1} = a(x^{n+1}, v* = v^{n+1/2} + dt/2 a^n); v^{n+1} = v^{n+1/2} + dt/2 a^{n+1}.
   It reuses a^{n+1} as the next step's a^n: one force evaluation per step; exact for constant a.
@@ -22,7 +23,9 @@ from .timestep import choose_time_step
 
 
 def evaluate_accelerations(sim, state) -> tuple[np.ndarray, StepContext]:
-    """Sum of all declared effects' accelerations; zero on walls. Records density/pressure on state."""
+    """Sum of all declared effects' accelerations; zero on walls. Records density/pressure on state.
+    With the continuity density form the integrator asks ``ctx.density_rate`` itself, at the velocity
+    its scheme needs (the pairs stay those of this evaluation)."""
     ctx = StepContext(state, sim.settings)
     a = np.zeros_like(state.position)
     for effect in sim.effects:
@@ -35,6 +38,10 @@ def evaluate_accelerations(sim, state) -> tuple[np.ndarray, StepContext]:
     return a, ctx
 
 
+def _continuity(sim, ctx) -> bool:
+    return sim.settings.density_form == "continuity"
+
+
 def step_symplectic_euler(sim, t_limit: float) -> float:
     state = sim.state
     a, ctx = evaluate_accelerations(sim, state)
@@ -42,6 +49,10 @@ def step_symplectic_euler(sim, t_limit: float) -> float:
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
     f = state.fluid
     state.velocity[f] += dt * a[f]
+    if _continuity(sim, ctx):
+        # d rho/dt with the new velocities v^{n+1} on the pairs of x^n: the symplectic partner of the
+        # kick (with v^n it would be forward Euler on the acoustic oscillator, which is unstable)
+        state.density[f] += dt * ctx.density_rate[f]
     state.position += dt * state.velocity  # walls move with their prescribed velocity
     state.time += dt
     return dt
@@ -52,6 +63,8 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     if sim.previous_acceleration is None:
         sim.previous_acceleration, sim.previous_context = evaluate_accelerations(sim, state)
     a0, ctx0 = sim.previous_acceleration, sim.previous_context
+    continuity = _continuity(sim, ctx0)
+    rate0 = ctx0.density_rate if continuity else None  # at (x^n, v^n) before anything moves
     dt, sim.stats.limit = choose_time_step(ctx0, sim.effects, a0, sim.time_settings)
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
     f = state.fluid
@@ -61,7 +74,15 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     state.time += dt
     state.velocity = v_half.copy()
     state.velocity[f] += 0.5 * dt * a0[f]  # predictor v* for velocity-dependent forces
+    if continuity:
+        rho_half = state.density.copy()
+        rho_half[f] += 0.5 * dt * rate0[f]
+        state.density = rho_half.copy()
+        state.density[f] += 0.5 * dt * rate0[f]  # predictor rho*
     a1, ctx1 = evaluate_accelerations(sim, state)
+    if continuity:
+        rho_half[f] += 0.5 * dt * ctx1.density_rate[f]  # at (x^{n+1}, v*), cached for the next step
+        state.density = rho_half
     v_half[f] += 0.5 * dt * a1[f]
     state.velocity = v_half
     sim.previous_acceleration, sim.previous_context = a1, ctx1

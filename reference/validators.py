@@ -23,9 +23,14 @@ def load_data(file: str, case_file: str, key: str) -> tuple[np.ndarray, str]:
     path = DATA_DIR / file
     if not path.exists():
         raise CaseError(case_file, key, file, f"reference data file not found in {DATA_DIR}")
-    header = "".join(line[1:] for line in path.read_text().splitlines() if line.startswith("#"))
-    data = np.loadtxt(path, delimiter=",", comments="#", skiprows=1, ndmin=2)
-    return data, header.strip()
+    lines = path.read_text().splitlines()
+    header = " ".join(line[1:].strip() for line in lines if line.startswith("#"))
+    body = [line for line in lines if line.strip() and not line.startswith("#")][1:]  # drop column names
+    try:
+        data = np.loadtxt(body, delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise CaseError(case_file, key, file, f"reference data is not a numeric CSV ({exc})") from None
+    return data, header
 
 
 class Validator:

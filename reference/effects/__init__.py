@@ -7,6 +7,7 @@ from .gravity import Gravity
 from .pressure_monaghan1992 import PressureMonaghan1992
 from .pressure_mueller2003 import PressureMueller2003
 from .surface_tension_mueller2003 import SurfaceTensionMueller2003
+from .velocity_damping import VelocityDamping
 from .viscosity_morris1997 import ViscosityMorris1997
 from .viscosity_mueller2003 import ViscosityMueller2003
 
@@ -20,6 +21,7 @@ EFFECTS: dict[str, type[Effect]] = {
         ViscosityMorris1997,
         ArtificialViscosityMonaghan1992,
         SurfaceTensionMueller2003,
+        VelocityDamping,
     )
 }
 

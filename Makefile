@@ -19,7 +19,7 @@ report: $(STAMP)
 	$(BIN)/skelsph report --tier coarse --out reports/latest
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 clean:
 	rm -rf $(VENV) reports/latest

@@ -66,22 +66,39 @@ def _print_table(results: list[dict]) -> None:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
 
 
-def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = None, frames: bool = True) -> list[dict]:
-    """Run ``cases`` (default: every case with a validation table) and write validation.json."""
+def _run_one(case, out: Path, frames: bool) -> dict:
+    from .run import run_case
+
+    return run_case(case, out, frames=frames, progress=False)
+
+
+def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = None, frames: bool = True,
+             jobs: int | None = None) -> list[dict]:
+    """Run ``cases`` (default: every canonical case with a validation table) on ``jobs`` processes
+    (default: one per core) and write validation.json."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
     from .case import available_cases, load_case, read_toml
     from .output import write_json
-    from .run import run_case
 
     if not cases:
         cases = [p.stem for p in available_cases() if "validation" in read_toml(p)
                  and read_toml(p).get("case", {}).get("group", "canonical") == "canonical"]
     loaded = [load_case(name, tier=tier, overrides=overrides) for name in cases]  # refuse bad input first
     out.mkdir(parents=True, exist_ok=True)
-    results = []
-    for case in loaded:
-        results.append(run_case(case, out / case.name, frames=frames))
-        print(f"  {case.name}: {'passed' if results[-1]['passed'] else 'FAILED'} "
-              f"({results[-1]['wall_seconds']:.1f} s)", file=sys.stderr)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(loaded)))
+    # the longest cases first, so the pool finishes together (3D before 2D)
+    order = sorted(loaded, key=lambda c: -c.dim)
+    print(f"validating {len(order)} cases at the {tier} tier on {jobs} process(es)", file=sys.stderr)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {c.name: pool.submit(_run_one, c, out / c.name, frames) for c in order}
+        done = {}
+        for name, fut in futures.items():
+            done[name] = fut.result()
+            print(f"  {name}: {'passed' if done[name]['passed'] else 'FAILED'} "
+                  f"({done[name]['wall_seconds']:.1f} s)", file=sys.stderr)
+    results = [done[c.name] for c in loaded]
     summary = {"tier": tier, "passed": all(r["passed"] for r in results),
                "cases": {r["case"]: {"passed": r["passed"], "run_dir": r["case"], "metrics": r["metrics"],
                                      "wall_seconds": r["wall_seconds"], "n_fluid": r["n_fluid"],
@@ -92,7 +109,7 @@ def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = No
 
 def cmd_validate(args) -> int:
     out = Path(args.out or f"runs/validate-{args.tier}")
-    results = validate(args.cases, args.tier, out, _overrides(args.set), frames=not args.no_frames)
+    results = validate(args.cases, args.tier, out, _overrides(args.set), frames=not args.no_frames, jobs=args.jobs)
     _print_table(results)
     print(f"validation written to {out / 'validation.json'}")
     return 0 if all(r["passed"] for r in results) else 1
@@ -107,7 +124,7 @@ def cmd_report(args) -> int:
         runs = Path(args.from_results)
         results = [json.loads((d / "metrics.json").read_text()) for d in sorted(runs.iterdir()) if (d / "metrics.json").exists()]
     else:
-        results = validate(args.cases, args.tier, runs)
+        results = validate(args.cases, args.tier, runs, jobs=args.jobs)
     figures = validation_figures(runs, out)
     _print_table(results)
     print(f"report: {len(figures)} figures and validation results in {out}")
@@ -133,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.add_argument("--out")
     p.add_argument("--no-frames", action="store_true")
+    p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("cases", help="list the cases")
@@ -143,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tier", default="coarse")
     p.add_argument("--out", default="reports/latest")
     p.add_argument("--from-results", help="rebuild figures from saved run directories, without simulating")
+    p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_report)
 
     args = parser.parse_args(argv)

@@ -54,6 +54,7 @@ class StepContext:
         self.state = state
         self.settings = settings
         self.computed: list[str] = []
+        self._gradients: dict[tuple, np.ndarray] = {}
 
     def _mark(self, name: str) -> None:
         self.computed.append(name)
@@ -90,6 +91,15 @@ class StepContext:
             return pairs
         return Pairs(pairs.i[keep], pairs.j[keep], pairs.r_ij[keep], pairs.distance[keep], pairs.n)
 
+    def kernel_gradient(self, kernel: SmoothingKernel) -> np.ndarray:
+        """grad_i W_ij of ``kernel`` on ``fluid_pairs``, (m, d) in 1/m^(d+1); built once per kernel."""
+        key = (kernel.name, kernel.support_radius)
+        if key not in self._gradients:
+            self._mark(f"gradient:{kernel.name}")
+            pairs = self.fluid_pairs
+            self._gradients[key] = kernel.gradient(pairs.r_ij, pairs.distance)
+        return self._gradients[key]
+
     @cached_property
     def _density_pressure(self) -> tuple[np.ndarray, np.ndarray]:
         self._mark("density")
@@ -115,7 +125,7 @@ class StepContext:
         self._mark("density_rate")
         pairs = self.fluid_pairs
         v, m = self.state.velocity, self.state.mass
-        grad = self.density_kernel.gradient(pairs.r_ij, pairs.distance)
+        grad = self.kernel_gradient(self.density_kernel)
         return pairs.sum(m[pairs.j] * np.einsum("ij,ij->i", v[pairs.i] - v[pairs.j], grad))
 
     @property

@@ -90,15 +90,21 @@ def find_pairs(
     else:
         tree = cKDTree(position)
     half = tree.query_pairs(support_radius, output_type="ndarray")
-    i = np.concatenate([half[:, 0], half[:, 1]]).astype(np.int64)
-    j = np.concatenate([half[:, 1], half[:, 0]]).astype(np.int64)
-    r_ij = position[i] - position[j]
+    a, b = half[:, 0].astype(np.int64), half[:, 1].astype(np.int64)
+    r_ab = position[a] - position[b]
     if periodic:
         for k in range(d):
             if lengths[k] > 0:
-                r_ij[:, k] -= lengths[k] * np.round(r_ij[:, k] / lengths[k])
-    distance = np.sqrt(np.einsum("ij,ij->i", r_ij, r_ij))
-    keep = distance < support_radius
+                r_ab[:, k] -= lengths[k] * np.round(r_ab[:, k] / lengths[k])
+    dist_ab = np.sqrt(np.einsum("ij,ij->i", r_ab, r_ab))
+    keep = dist_ab < support_radius  # query_pairs includes r == support_radius, where W = 0 anyway
     if not np.all(keep):
-        i, j, r_ij, distance = i[keep], j[keep], r_ij[keep], distance[keep]
-    return Pairs(i=i, j=j, r_ij=r_ij, distance=distance, n=n)
+        a, b, r_ab, dist_ab = a[keep], b[keep], r_ab[keep], dist_ab[keep]
+    # the mirrored pair (b, a) has r_ba = -r_ab and the same distance
+    return Pairs(
+        i=np.concatenate([a, b]),
+        j=np.concatenate([b, a]),
+        r_ij=np.concatenate([r_ab, -r_ab]),
+        distance=np.concatenate([dist_ab, dist_ab]),
+        n=n,
+    )

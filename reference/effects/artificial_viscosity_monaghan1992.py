@@ -42,5 +42,5 @@ class ArtificialViscosityMonaghan1992(Effect):
         mu = h * np.minimum(v_dot_r, 0.0) / (pairs.distance**2 + SINGULARITY_GUARD * h**2)
         c = ctx.eos.sound_speed
         pi_ij = (-self.alpha * c * mu + self.beta * mu**2) / (0.5 * (rho[i] + rho[j]))
-        grad = self.kernel.gradient(pairs.r_ij, pairs.distance)
+        grad = ctx.kernel_gradient(self.kernel)
         return -pairs.sum((m[j] * pi_ij)[:, None] * grad)

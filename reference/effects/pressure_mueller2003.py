@@ -35,7 +35,7 @@ class PressureMueller2003(Effect):
         pairs = ctx.fluid_pairs
         i, j = pairs.i, pairs.j
         coeff = ctx.state.mass[j] * self.pair_coefficient(ctx, i, j)
-        grad = self.kernel.gradient(pairs.r_ij, pairs.distance)
+        grad = ctx.kernel_gradient(self.kernel)
         return -pairs.sum(coeff[:, None] * grad)
 
     def time_step_limits(self, ctx, coefficients):

@@ -35,7 +35,7 @@ class ViscosityMorris1997(Effect):
         i, j = pairs.i, pairs.j
         rho, v, m = ctx.density, ctx.viscous_velocity, ctx.state.mass
         h = ctx.smoothing_length
-        grad = self.kernel.gradient(pairs.r_ij, pairs.distance)
+        grad = ctx.kernel_gradient(self.kernel)
         r_dot_grad = np.einsum("ij,ij->i", pairs.r_ij, grad)
         coeff = m[j] * 2.0 * self.mu * r_dot_grad / (rho[i] * rho[j] * (pairs.distance**2 + SINGULARITY_GUARD * h**2))
         return pairs.sum(coeff[:, None] * (v[i] - v[j]))

@@ -1,0 +1,14 @@
+import numpy as np
+import pytest
+
+from reference.case import load_case
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def load():
+    return load_case

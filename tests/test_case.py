@@ -1,0 +1,152 @@
+"""Case files: every case loads at every tier; every kind of bad input gets one clear line naming the
+file, the key and the value; the CLI exits 2 without a traceback."""
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from reference.case import available_cases, load_case, read_toml
+from reference.params import CaseError
+
+CASES = [p.stem for p in available_cases()]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_every_case_loads_at_every_tier(name):
+    tiers = read_toml(next(p for p in available_cases() if p.stem == name)).get("tiers", {})
+    assert "coarse" in tiers and "fine" in tiers
+    for tier in tiers:
+        case = load_case(name, tier=tier)
+        assert case.name == name
+        assert len(case.hash) == 16
+
+
+def test_tiers_change_the_resolution_and_the_hash():
+    coarse, fine = load_case("dam_break_2d", "coarse"), load_case("dam_break_2d", "fine")
+    assert fine["sph"]["spacing"] == pytest.approx(coarse["sph"]["spacing"] / 2)
+    assert coarse.hash != fine.hash
+
+
+def test_overrides_reach_effects_and_tolerances():
+    case = load_case("dam_break_2d", overrides={"effects.artificial_viscosity_monaghan1992.alpha": 0.5,
+                                                "validation.tolerances.front_shift.max": 0.3})
+    assert case.effect("artificial_viscosity_monaghan1992")["alpha"] == 0.5
+    assert case["validation"]["tolerances"]["front_shift"]["max"] == 0.3
+
+
+BASE = (read_toml(next(p for p in available_cases() if p.stem == "free_fall")))
+
+
+def write_case(tmp_path, text):
+    path = tmp_path / "bad.toml"
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+GOOD = """
+[case]
+name = "bad"
+description = "x"
+dimension = 2
+[time]
+end = 0.1
+step = "fixed"
+dt = 0.01
+output_interval = 0.05
+[fluid]
+rest_density = 1000.0
+[sph]
+spacing = 0.1
+[domain]
+lower = [0.0, 0.0]
+upper = [1.0, 1.0]
+[[fluid_blocks]]
+lower = [0.0, 0.0]
+upper = [0.5, 0.5]
+[[effects]]
+type = "gravity"
+acceleration = [0.0, -9.81]
+"""
+
+
+@pytest.mark.parametrize(
+    "old, new, key, value_text",
+    [
+        ("spacing = 0.1", "spacing = 0.1\nspacingg = 2", "sph.spacingg", "2"),             # unknown key
+        ("rest_density = 1000.0", "", "fluid.rest_density", "<missing>"),                   # missing key
+        ("spacing = 0.1", 'spacing = "fine"', "sph.spacing", "'fine'"),                     # wrong type
+        ("spacing = 0.1", "spacing = 0.0", "sph.spacing", "0.0"),                           # spacing <= 0
+        ("spacing = 0.1", "spacing = -0.1", "sph.spacing", "-0.1"),
+        ("rest_density = 1000.0", "rest_density = -1.0", "fluid.rest_density", "-1.0"),    # negative density
+        ('type = "gravity"', 'type = "antigravity"', "effects[0].type", "'antigravity'"),  # unknown effect
+        ("end = 0.1", "end = 0.1\nstart = 0.5", "time.end", "0.1"),                         # end before start
+        ("dimension = 2", "dimension = 4", "case.dimension", "4"),
+        ("acceleration = [0.0, -9.81]", "acceleration = [0.0, -9.81, 0.0]", "effects.gravity.acceleration", "[0.0, -9.81, 0.0]"),
+        ("spacing = 0.1", "spacing = nan", "sph.spacing", "nan"),
+        ("spacing = 0.1", "spacing = inf", "sph.spacing", "inf"),
+        ("upper = [0.5, 0.5]", "upper = [-0.5, 0.5]", "fluid_blocks[0].upper", "[-0.5, 0.5]"),
+    ],
+)
+def test_bad_values_are_refused_naming_file_key_and_value(tmp_path, old, new, key, value_text):
+    assert old in GOOD
+    path = write_case(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(CaseError) as info:
+        load_case(path, tier=None)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith("bad.toml: ")
+    assert f"'{key}'" in msg
+    assert value_text in msg
+
+
+def test_good_case_loads(tmp_path):
+    case = load_case(write_case(tmp_path, GOOD), tier=None)
+    assert case["time"]["integrator"] == "symplectic_euler"  # default from the schema
+
+
+def test_malformed_toml_is_refused(tmp_path):
+    path = write_case(tmp_path, GOOD + "\n[broken\n")
+    with pytest.raises(CaseError, match="bad.toml: key 'toml'.*malformed TOML"):
+        load_case(path, tier=None)
+
+
+def test_missing_file_and_unknown_case_are_refused(tmp_path):
+    with pytest.raises(CaseError, match="does not exist"):
+        load_case(tmp_path / "nope.toml")
+    with pytest.raises(CaseError, match="no such case"):
+        load_case("no_such_case")
+
+
+@pytest.mark.parametrize("key", ["sph.no_such_key", "nosection.x", "effects.viscosity_mueller2003.kinematic_viscosity", ""])
+def test_overrides_that_name_no_key_are_refused(key):
+    with pytest.raises(CaseError, match="names no"):
+        load_case("free_fall", overrides={key: 1.0})
+
+
+def test_unknown_tier_is_refused():
+    with pytest.raises(CaseError, match="no such tier"):
+        load_case("free_fall", tier="ultra")
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "reference.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_exits_2_with_one_line_and_no_traceback(tmp_path):
+    path = write_case(tmp_path, GOOD.replace("spacing = 0.1", "spacing = -0.1"))
+    for args in (["run", str(path), "--tier", "coarse"], ["run", "free_fall", "--set", "sph.spacing=-1"],
+                 ["run", "free_fall", "--set", "sph.nokey=1"], ["validate", "no_such_case"]):
+        out = _cli(*args, "--out", str(tmp_path / "o"))
+        assert out.returncode == 2, (args, out.stderr)
+        assert "Traceback" not in out.stderr
+        lines = out.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ")
+
+
+def test_cli_lists_cases():
+    out = _cli("cases")
+    assert out.returncode == 0
+    for name in ("free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d"):
+        assert name in out.stdout

@@ -1,0 +1,51 @@
+"""The StepContext builds shared quantities on first use, at most once, and only when an effect needs them."""
+
+import numpy as np
+
+from reference.build import build
+from reference.case import load_case
+from reference.integrate import evaluate_accelerations
+
+
+def test_free_fall_runs_no_neighbour_search():
+    sim = build(load_case("free_fall"))
+    for _ in range(5):
+        sim.step(1.0)
+    assert sim.stats.force_evaluations >= 5
+    assert sim.stats.neighbour_searches == 0
+    _, ctx = evaluate_accelerations(sim, sim.state)
+    assert ctx.computed == []
+
+
+def test_case_without_surface_tension_never_builds_the_colour_field():
+    sim = build(load_case("dam_break_2d"))
+    _, ctx = evaluate_accelerations(sim, sim.state)
+    assert "colour_field" not in ctx.computed
+    assert ctx.computed.count("pairs") == 1 and ctx.computed.count("density") == 1
+    for _ in range(3):
+        sim.step(1.0)
+    assert sim.stats.colour_field_builds == 0
+    assert sim.stats.neighbour_searches == sim.stats.force_evaluations  # one search per evaluation
+
+
+def test_each_shared_quantity_is_built_at_most_once_per_step():
+    case = load_case("dam_break_2d", overrides={})
+    case.data["effects"].append({"type": "surface_tension_mueller2003", "surface_tension": 0.07, "threshold": 0.3})
+    sim = build(case)
+    _, ctx = evaluate_accelerations(sim, sim.state)
+    for name in set(ctx.computed):
+        assert ctx.computed.count(name) == 1, name
+    assert "colour_field" in ctx.computed
+
+
+def test_symplectic_euler_matches_its_discrete_free_fall_solution():
+    """v_n = v0 + n dt g, x_n = x0 + n dt v0 + dt^2 g n(n+1)/2 for symplectic Euler."""
+    case = load_case("free_fall", overrides={"time.integrator": "symplectic_euler"})
+    sim = build(case)
+    x0, v0 = sim.state.position.copy(), sim.state.velocity.copy()
+    dt, n = case["time"]["dt"], 200
+    for _ in range(n):
+        sim.step(1.0)
+    g = np.array([0.0, -9.81])
+    np.testing.assert_allclose(sim.state.velocity, v0 + n * dt * g, rtol=1e-12)
+    np.testing.assert_allclose(sim.state.position, x0 + n * dt * v0 + dt**2 * g * n * (n + 1) / 2, rtol=1e-12)

@@ -1,0 +1,107 @@
+"""Forces: two-particle hand computations, momentum conservation, and the consistency of the pressure
+forms on a linear pressure field."""
+
+import numpy as np
+import pytest
+
+from helpers import make_context, set_fields
+from reference.effects import EFFECTS
+
+PI = np.pi
+
+
+def effect(name, info, **params):
+    cls = EFFECTS[name]
+    full = {k: p.default for k, p in cls.parameters.items()}
+    full.update(params)
+    return cls(full, info)
+
+
+def test_two_particle_pressure_force_matches_hand_computation():
+    h, d, m, k, rho0 = 0.1, 0.04, 2.0, 100.0, 100.0  # rho ~ 400 kg/m^3 > rho0: p > 0
+    ctx, info = make_context([[0.0, 0.0], [d, 0.0]], mass=[m, m], support=h, stiffness=k, rest_density=rho0)
+    # by hand: poly6 2D density, p = k (rho - rho0), spiky 2D gradient
+    w0 = 4 / (PI * h**8) * h**6
+    wd = 4 / (PI * h**8) * (h**2 - d**2) ** 3
+    rho = m * (w0 + wd)
+    p = k * (rho - rho0)
+    grad_i = -30 / (PI * h**5) * (h - d) ** 2 * np.array([-d, 0.0]) / d  # r_ij = x_0 - x_1 = (-d, 0)
+    a0 = -m * (p + p) / (2 * rho * rho) * grad_i
+    a = effect("pressure_mueller2003", info).acceleration(ctx)
+    np.testing.assert_allclose(ctx.density, [rho, rho], rtol=1e-13)
+    np.testing.assert_allclose(a[0], a0, rtol=1e-12)
+    np.testing.assert_allclose(a[1], -a0, rtol=1e-12)
+    # with positive pressure the force pushes the particles apart
+    assert p > 0 and a[0, 0] < 0
+
+
+def test_two_particle_viscosity_force_matches_hand_computation():
+    h, d, m, nu, rho0 = 0.1, 0.03, 1.5, 1e-3, 1000.0
+    ctx, info = make_context([[0.0, 0.0], [0.0, d]], velocity=[[1.0, 0.0], [-1.0, 0.5]], mass=[m, m],
+                             support=h, rest_density=rho0)
+    rho = ctx.density[0]
+    mu = rho0 * nu
+    lap = 40 / (PI * h**5) * (h - d)
+    a0 = mu * m * (np.array([-1.0, 0.5]) - np.array([1.0, 0.0])) / (rho * rho) * lap
+    a = effect("viscosity_mueller2003", info, kinematic_viscosity=nu).acceleration(ctx)
+    np.testing.assert_allclose(a[0], a0, rtol=1e-12)
+    np.testing.assert_allclose(a[1], -a0, rtol=1e-12)
+
+
+INTERNAL = [
+    ("pressure_mueller2003", {}),
+    ("pressure_monaghan1992", {"kernel": "wendland_c2"}),
+    ("viscosity_mueller2003", {"kinematic_viscosity": 1e-2}),
+    ("viscosity_morris1997", {"kinematic_viscosity": 1e-2}),
+    ("artificial_viscosity_monaghan1992", {"alpha": 0.5, "beta": 1.0}),
+]
+
+
+@pytest.mark.parametrize("name, params", INTERNAL)
+@pytest.mark.parametrize("dim", [2, 3])
+def test_internal_forces_conserve_linear_momentum(name, params, dim, rng):
+    n = 150 if dim == 2 else 300
+    x = rng.uniform(0, 0.3, size=(n, dim))
+    v = rng.normal(size=(n, dim))
+    m = rng.uniform(0.5, 1.5, size=n)
+    ctx, info = make_context(x, v, m, support=0.08, stiffness=50.0, rest_density=float(np.mean(m)) * 300)
+    a = effect(name, info, **params).acceleration(ctx)
+    total = (m[:, None] * a).sum(axis=0)
+    scale = np.abs(m[:, None] * a).sum()
+    assert scale > 0
+    assert np.all(np.abs(total) <= 1e-12 * scale)
+
+
+def test_mueller_mean_pressure_form_delivers_half_the_gradient():
+    """On a uniform lattice with p = G y, Müller 2003 eq. 10 gives a = -grad p / (2 rho), while the
+    Monaghan symmetric form gives -grad p / rho: sum_j V_j (p_i + p_j)/2 grad W = (1/2) grad p."""
+    dx, rho0, G = 0.01, 1000.0, 5000.0  # Pa/m
+    ax = (np.arange(21) - 10) * dx
+    X, Y = np.meshgrid(ax, ax, indexing="ij")
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    m = rho0 * dx**2
+    ctx, info = make_context(x, mass=np.full(len(x), m), support=3 * dx, density_kernel="wendland_c2")
+    set_fields(ctx, np.full(len(x), rho0), 1e4 + G * x[:, 1])
+    centre = np.flatnonzero(np.all(np.abs(x) < 1e-9, axis=1))[0]
+    exact = -G / rho0
+    a_mu = effect("pressure_mueller2003", info, kernel="wendland_c2").acceleration(ctx)[centre]
+    a_mo = effect("pressure_monaghan1992", info, kernel="wendland_c2").acceleration(ctx)[centre]
+    # Wendland C2 at 3 dx: discrete gradient moment 0.997 (2D)
+    assert a_mo[1] == pytest.approx(exact, rel=0.01)
+    assert a_mu[1] == pytest.approx(0.5 * exact, rel=0.01)
+    assert abs(a_mo[0]) < 1e-9 and abs(a_mu[0]) < 1e-9
+
+
+def test_surface_tension_pulls_a_disk_inwards():
+    dx = 0.01
+    ax = (np.arange(31) - 15) * dx
+    X, Y = np.meshgrid(ax, ax, indexing="ij")
+    x = np.column_stack([X.ravel(), Y.ravel()])
+    x = x[np.linalg.norm(x, axis=1) < 0.1]
+    ctx, info = make_context(x, mass=np.full(len(x), 1000 * dx**2), support=3 * dx, density_kernel="wendland_c2")
+    a = effect("surface_tension_mueller2003", info, surface_tension=0.07).acceleration(ctx)
+    r = np.linalg.norm(x, axis=1)
+    rim = r > 0.09  # the outermost ring
+    radial = np.einsum("ij,ij->i", a[rim], x[rim] / r[rim, None])
+    assert np.all(radial < 0)  # towards the centre
+    assert np.all(a[r < 0.05] == 0)  # interior particles are below the surface threshold

@@ -1,0 +1,58 @@
+"""Canonical cases at the coarse tier with the reference implementation: every metric that has a
+tolerance in its case file must pass. The tolerances are read from the case, so the test, the CLI and
+the report judge the same numbers."""
+
+import math
+
+import pytest
+
+from reference.case import load_case
+from reference.run import run_case
+
+
+def run_and_check(name, tmp_path, expected_metrics):
+    case = load_case(name, tier="coarse")
+    result = run_case(case, tmp_path / name, frames=False, progress=False)
+    metrics = result["metrics"]
+    for m in expected_metrics:
+        assert m in metrics and metrics[m]["tolerance"] is not None, f"{name}: {m} has no tolerance"
+    failed = {k: (v["value"], v["tolerance"]) for k, v in metrics.items() if v["passed"] is False}
+    assert not failed, f"{name}: failed metrics {failed}"
+    for k, v in metrics.items():
+        assert v["value"] is not None and math.isfinite(v["value"]), k
+    assert result["passed"] is True
+    assert result["wall_crossings"] == 0
+    return result
+
+
+def test_free_fall_is_exact(tmp_path):
+    r = run_and_check("free_fall", tmp_path, ["position_rel_error", "velocity_rel_error", "neighbour_searches"])
+    assert r["metrics"]["position_rel_error"]["value"] <= 1e-12
+    assert r["neighbour_searches"] == 0
+
+
+@pytest.mark.slow
+def test_hydrostatic_column_2d(tmp_path):
+    r = run_and_check("hydrostatic_column_2d", tmp_path,
+                      ["pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings"])
+    assert r["metrics"]["pressure_l1"]["tolerance"]["max"] <= 0.01
+
+
+@pytest.mark.slow
+def test_dam_break_2d_against_martin_moyce(tmp_path):
+    r = run_and_check("dam_break_2d", tmp_path,
+                      ["front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error",
+                       "residual_mean_abs_dh", "residual_max_abs_dh"])
+    shift = r["metrics"]["front_shift"]
+    assert shift["tolerance"] == {"min": 0.0, "max": 0.35}
+
+
+@pytest.mark.slow
+def test_hydrostatic_column_3d(tmp_path):
+    run_and_check("hydrostatic_column_3d", tmp_path, ["pressure_l1", "max_speed", "wall_crossings"])
+
+
+@pytest.mark.slow
+def test_dam_break_3d_front_speed(tmp_path):
+    r = run_and_check("dam_break_3d", tmp_path, ["front_speed_rel_error", "front_shift", "wall_crossings"])
+    assert r["metrics"]["front_speed_rel_error"]["tolerance"]["max"] == 0.15

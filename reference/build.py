@@ -132,7 +132,7 @@ class Simulation:
         for c in self.constraints:
             c.apply(self.state)
         if self._walls is not None:
-            self.crossed |= wall_crossings(self.state, *self._walls)
+            self.crossed |= wall_crossings(self.state, *self._walls, margin=0.5 * self.spacing)
         self.n_steps += 1
         return dt
 

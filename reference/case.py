@@ -125,7 +125,9 @@ class Case:
 
     @property
     def hash(self) -> str:
-        blob = json.dumps(self.data, sort_keys=True, default=str).encode()
+        """Hash of the resolved case (the tier tables themselves excluded: only their effect counts)."""
+        resolved = {k: v for k, v in self.data.items() if k != "tiers"}
+        blob = json.dumps(resolved, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def effect(self, type_name: str) -> dict | None:

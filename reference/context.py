@@ -75,10 +75,13 @@ class StepContext:
     # ---- shared quantities ------------------------------------------------------------------------
     @cached_property
     def pairs(self) -> Pairs:
-        """All directed neighbour pairs within the support radius (self excluded)."""
+        """All directed neighbour pairs within the support radius (self excluded), except pairs of two
+        wall particles, which no quantity uses (walls take no forces; their fields come from fluid)."""
         self._mark("pairs")
         s = self.settings
-        return find_pairs(self.state.position, s.support_radius, s.periodic_lengths, s.periodic_lower)
+        st = self.state
+        active = None if np.all(st.fluid) else st.fluid
+        return find_pairs(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
 
     @cached_property
     def fluid_pairs(self) -> Pairs:

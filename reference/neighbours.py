@@ -61,11 +61,14 @@ def find_pairs(
     support_radius: float,
     periodic_lengths: np.ndarray | None = None,
     periodic_lower: np.ndarray | None = None,
+    active: np.ndarray | None = None,
 ) -> Pairs:
     """All directed pairs (i, j), i != j, with |x_i - x_j| < support_radius.
 
     periodic_lengths : (d,) array; entry > 0 marks a periodic axis of that period (m), 0 a bounded axis.
     periodic_lower : (d,) lower corner of the periodic box (m); positions must be wrapped into it.
+    active : optional (n,) boolean mask; pairs of two inactive particles are dropped (the StepContext
+        passes the fluid mask: no quantity is ever built from a wall-wall pair).
     """
     position = np.asarray(position, dtype=np.float64)
     n, d = position.shape
@@ -91,6 +94,9 @@ def find_pairs(
         tree = cKDTree(position)
     half = tree.query_pairs(support_radius, output_type="ndarray")
     a, b = half[:, 0].astype(np.int64), half[:, 1].astype(np.int64)
+    if active is not None:
+        used = active[a] | active[b]
+        a, b = a[used], b[used]
     r_ab = position[a] - position[b]
     if periodic:
         for k in range(d):

@@ -35,16 +35,21 @@ def kinetic_energy(state) -> float:
     return float(0.5 * np.sum(state.mass[f] * (state.velocity[f] ** 2).sum(axis=1)))
 
 
-def wall_crossings(state, container_lower, container_upper, walls) -> np.ndarray:
-    """Boolean mask of fluid particles beyond a walled side of the container (through a wall)."""
+def wall_crossings(state, container_lower, container_upper, walls, margin: float = 0.0) -> np.ndarray:
+    """Boolean mask of fluid particles through a walled side of the container.
+
+    A particle is through a wall when its centre lies more than ``margin`` beyond the wall face; runs
+    use margin = dx/2, the depth of the first layer of wall-particle centres: a fluid particle pressed
+    onto the face (centre within half a spacing of it) is at the wall, not through it.
+    """
     x = state.position
     out = np.zeros(state.n, dtype=bool)
     for side in walls:
         k = "xyz".index(side[0])
         if side[1] == "-":
-            out |= x[:, k] < container_lower[k]
+            out |= x[:, k] < container_lower[k] - margin
         else:
-            out |= x[:, k] > container_upper[k]
+            out |= x[:, k] > container_upper[k] + margin
     return out & state.fluid
 
 

@@ -76,10 +76,14 @@ class Progress:
         self.last = self.t0
 
     def update(self, sim, dt):
+        """Every 20 steps: advance the bar, append a JSON line (step, time, dt, governing limit)."""
+        if sim.n_steps % 20:
+            return
         t = sim.state.time
         if self.bar is not None:
             self.bar.update(t - self.last)
         self.log.write(json.dumps({"step": sim.n_steps, "time": t, "dt": dt, "limit": sim.stats.limit}) + "\n")
+        self.log.flush()
         self.last = t
 
     def close(self):
@@ -156,7 +160,8 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
         "metrics": metrics,
         "passed": passed,
         "versions": library_versions(),
-        "threads": os.cpu_count(),
+        "threads": 1,  # the reference is single-threaded numpy/scipy
+        "cpu_count": os.cpu_count(),
         "git_commit": git_commit(),
     }
     write_json(out / "metrics.json", result)

@@ -1,0 +1,56 @@
+"""Voxelisation of targets and particle clouds on a regular grid (cell centres), and the shape metrics
+computed from voxels: IoU, symmetric Chamfer distance, inside fraction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass
+class VoxelGrid:
+    mask: np.ndarray  # bool, shape (nx, ny[, nz])
+    origin: np.ndarray  # lower corner of cell (0, 0[, 0]), m
+    spacing: float  # m
+
+    def centres(self) -> np.ndarray:
+        axes = [self.origin[k] + (np.arange(n) + 0.5) * self.spacing for k, n in enumerate(self.mask.shape)]
+        grids = np.meshgrid(*axes, indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
+
+    def occupied(self) -> np.ndarray:
+        return self.centres()[self.mask.ravel()]
+
+
+def voxelise_inside(inside, lower, upper, spacing, dim) -> VoxelGrid:
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    shape = np.maximum(np.ceil((upper - lower) / spacing).astype(int), 1)
+    grid = VoxelGrid(np.zeros(shape, bool), lower, float(spacing))
+    grid.mask = inside(grid.centres()).reshape(shape)
+    return grid
+
+
+def voxelise(target, spacing: float, pad: int = 2) -> VoxelGrid:
+    lo, hi = target.bounds()
+    return voxelise_inside(target.inside, lo - pad * spacing, hi + pad * spacing, spacing, target.dim)
+
+
+def particle_occupancy(points: np.ndarray, grid: VoxelGrid, radius: float) -> np.ndarray:
+    """Cells of ``grid`` whose centre lies within ``radius`` of a particle (the fluid's voxel image)."""
+    tree = cKDTree(points)
+    d, _ = tree.query(grid.centres(), k=1, distance_upper_bound=radius)
+    return np.isfinite(d).reshape(grid.mask.shape)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.count_nonzero(a | b)
+    return float(np.count_nonzero(a & b) / union) if union else 1.0
+
+
+def chamfer(a_points: np.ndarray, b_points: np.ndarray) -> float:
+    """Symmetric Chamfer distance: mean nearest distance a->b plus b->a, halved (m)."""
+    da, _ = cKDTree(b_points).query(a_points)
+    db, _ = cKDTree(a_points).query(b_points)
+    return float(0.5 * (da.mean() + db.mean()))

@@ -162,7 +162,13 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     eos_cls = EQUATIONS_OF_STATE[eos_params.pop("type")]
     eos = eos_cls(rest_density=rho0, **eos_params)
     info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx)
-    effects = [EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info) for e in case["effects"]]
+    effects = []
+    for e in case["effects"]:
+        try:
+            effects.append(EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info))
+        except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
+            reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None
     gravity = next((e for e in effects if e.name == "gravity"), None)
     boundary = None
     if case["boundary"] is not None:

@@ -25,7 +25,7 @@ class CaseError(ValueError):
 @dataclass(frozen=True)
 class Param:
     """One key: kind is 'float', 'int', 'bool', 'str', 'vector' (dim floats), 'floats', 'strs',
-    'bools', 'table'; ``choices`` limits a str; ``check(value) -> reason | None`` tests physics."""
+    'bools', 'table', 'tables' (array of tables); ``choices`` limits a str; ``check(value) -> reason | None`` tests physics."""
 
     kind: str
     default: Any = REQUIRED
@@ -95,6 +95,10 @@ def coerce(file: str, key: str, value: Any, p: Param, dim: int | None) -> Any:
     elif k == "table":
         if not isinstance(value, dict):
             bad(f"expected a table, got {type(value).__name__}")
+        out = value
+    elif k == "tables":
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            bad("expected an array of tables")
         out = value
     else:  # pragma: no cover - programming error
         raise AssertionError(k)

@@ -113,6 +113,7 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
     next_observe = sim.state.time
     bar = Progress(case, out, progress)
     start = wallclock.perf_counter()
+    cpu_start = wallclock.thread_time()
     eps = 1e-12 * max(1.0, t_end)
     try:
         while True:
@@ -137,6 +138,8 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
         write_json(out / "observations.json", history)
     _check_finite(sim)
     wall = wallclock.perf_counter() - start
+    sim.wall_seconds = wall
+    sim.cpu_seconds = wallclock.thread_time() - cpu_start
     write_state(out / "state.npz", sim.state)
     values = sim.validator.evaluate(sim, history) if sim.validator is not None else {}
     metrics, passed = evaluate_metrics(case, values)
@@ -152,6 +155,7 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
         "n_steps": sim.n_steps,
         "simulated_time": sim.state.time - t_cfg["start"],
         "wall_seconds": wall,
+        "cpu_seconds": sim.cpu_seconds,
         "particle_steps_per_second": n_fluid * sim.n_steps / wall if wall > 0 else math.nan,
         "neighbour_searches": sim.stats.neighbour_searches,
         "colour_field_builds": sim.stats.colour_field_builds,

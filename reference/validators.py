@@ -239,4 +239,99 @@ class DamBreakMartinMoyce(Validator):
         return out
 
 
-VALIDATORS: dict[str, type[Validator]] = {v.name: v for v in (FreeFallExact, HydrostaticExact, DamBreakMartinMoyce)}
+class ShapeMatch(Validator):
+    """How well the fluid takes the shape of a control target (sphere keyframe, hand, letters).
+
+    The fluid's voxel image marks the cells (size dx_v) whose centre lies within the lattice covering
+    radius sqrt(d)/2 dx of a fluid particle. At each observation: IoU with the voxelised target of
+    the last keyframe. Metrics, at the observation nearest to ``metric_time`` (default: the last
+    keyframe time):
+      iou                 voxel intersection over union with the target
+      chamfer_over_dx     symmetric Chamfer distance (fluid particles vs target voxel centres) / dx
+      inside_fraction     fraction of fluid particles with signed distance <= dx/2
+      mass_change         |M(t) - M(0)| / M(0) over the fluid (exactly 0: particles keep their mass)
+      control_overhead    CPU time in the control effect / CPU time of everything else, over the run
+                          (= time with control / the same steps without it - 1, measured in one run,
+                          in thread CPU time so that other processes on the machine perturb it less)
+      iou_uncontrolled    iou of the same case run with the control effect removed (0: not run)
+    """
+
+    name = "shape_match"
+    parameters = {
+        "metric_time": Param("float", -1.0, "s", "when the shape metrics are taken (<0: last keyframe time)"),
+        "compare_uncontrolled": Param("bool", True, doc="also run the case without control and report its IoU"),
+    }
+    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead", "iou_uncontrolled")
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        self.mass0 = None
+        self.uncontrolled = False
+
+    def _control(self, sim):
+        c = next((e for e in sim.effects if e.name == "skeletal_control"), None)
+        if c is None and not self.uncontrolled:
+            raise CaseError(self.case.file, "validation.type", self.name, "shape_match needs a skeletal_control effect")
+        return c
+
+    def _target(self, sim):
+        if not hasattr(self, "_target_obj"):
+            from .control.targets import make_target
+
+            spec = sorted(self.case.effect("skeletal_control")["keyframes"], key=lambda k: k["time"])[-1]
+            self._target_obj = make_target(spec["target"], self.case.dim)
+            self._keyframe_time = float(spec["time"])
+        return self._target_obj
+
+    def shape_metrics(self, state, spacing):
+        from .control.voxels import chamfer, iou, particle_occupancy, voxelise_inside
+
+        target = self._target(None)
+        pts = state.position[state.fluid]
+        lo, hi = target.bounds()
+        lo = np.minimum(lo, pts.min(axis=0)) - 2 * spacing
+        hi = np.maximum(hi, pts.max(axis=0)) + 2 * spacing
+        grid = voxelise_inside(target.inside, lo, hi, spacing, self.case.dim)
+        fluid = particle_occupancy(pts, grid, math.sqrt(self.case.dim) / 2 * spacing)
+        inside_pts = grid.centres()[grid.mask.ravel()]
+        return {
+            "iou": iou(fluid, grid.mask),
+            "chamfer_over_dx": chamfer(pts, inside_pts) / spacing,
+            "inside_fraction": float(np.mean(target.signed_distance(pts) <= 0.5 * spacing)),
+        }
+
+    def observe(self, sim):
+        f = sim.state.fluid
+        if self.mass0 is None:
+            self.mass0 = float(sim.state.mass[f].sum())
+        out = {"t": sim.state.time, "mass": float(sim.state.mass[f].sum())}
+        out.update(self.shape_metrics(sim.state, sim.spacing))
+        return out
+
+    def evaluate(self, sim, history):
+        self._target(sim)
+        t_m = self.params["metric_time"] if self.params["metric_time"] >= 0 else self._keyframe_time
+        at = min(history, key=lambda h: abs(h["t"] - t_m))
+        control = self._control(sim)
+        total = getattr(sim, "cpu_seconds", math.nan)  # CPU time of the run loop, same clock as control.seconds
+        out = {k: at[k] for k in ("iou", "chamfer_over_dx", "inside_fraction")}
+        out["mass_change"] = abs(history[-1]["mass"] - self.mass0) / self.mass0
+        out["control_overhead"] = control.seconds / (total - control.seconds) if control else math.nan
+        out["iou_uncontrolled"] = self._uncontrolled_iou(t_m) if self.params["compare_uncontrolled"] else 0.0
+        return out
+
+    def _uncontrolled_iou(self, t_m):
+        from .build import build
+        from .case import Case
+
+        data = {**self.case.data, "effects": [e for e in self.case.data["effects"] if e["type"] != "skeletal_control"],
+                "validation": None}
+        sim = build(Case(self.case.name + "_uncontrolled", self.case.file, self.case.tier, data))
+        while sim.state.time < t_m - 1e-12:
+            sim.step(t_m)
+        return self.shape_metrics(sim.state, sim.spacing)["iou"]
+
+
+VALIDATORS: dict[str, type[Validator]] = {
+    v.name: v for v in (FreeFallExact, HydrostaticExact, DamBreakMartinMoyce, ShapeMatch)
+}

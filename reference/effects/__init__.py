@@ -6,6 +6,7 @@ from .base import Effect
 from .gravity import Gravity
 from .pressure_monaghan1992 import PressureMonaghan1992
 from .pressure_mueller2003 import PressureMueller2003
+from .skeletal_control import SkeletalControl
 from .surface_tension_mueller2003 import SurfaceTensionMueller2003
 from .velocity_damping import VelocityDamping
 from .viscosity_morris1997 import ViscosityMorris1997
@@ -22,6 +23,7 @@ EFFECTS: dict[str, type[Effect]] = {
         ArtificialViscosityMonaghan1992,
         SurfaceTensionMueller2003,
         VelocityDamping,
+        SkeletalControl,
     )
 }
 

@@ -59,16 +59,32 @@ def wall_particles(container_lower, container_upper, walls, layers, spacing) -> 
     return pts[~inside]
 
 
-def build_state(case: Case, mass: float) -> ParticleState:
+def fluid_from_control(case: Case, control) -> np.ndarray:
+    """Lattice cells where the control's initial RBF density is >= threshold rho0 (the fit's n_i
+    particles around each skeletal particle, as the paper initialises the fluid)."""
+    dx = case["sph"]["spacing"]
+    lo, hi = control.initial_bounds()
+    lo = np.floor(lo / dx) * dx
+    hi = np.ceil(hi / dx) * dx
+    pts = lattice(lo, hi, dx)
+    rho0 = case["fluid"]["rest_density"]
+    return pts[control.initial_density(pts) >= case["fluid_from_control"]["threshold"] * rho0]
+
+
+def build_state(case: Case, mass: float, control=None) -> ParticleState:
     dx = case["sph"]["spacing"]
     dim = case.dim
     positions, velocities = [], []
+    if case["fluid_from_control"] is not None:
+        pts = fluid_from_control(case, control)
+        positions.append(pts)
+        velocities.append(np.zeros_like(pts))
     for block in case["fluid_blocks"]:
         pts = lattice(block["lower"], block["upper"], dx)
         positions.append(pts)
         velocities.append(np.tile(block["velocity"], (len(pts), 1)))
-    fluid = np.concatenate(positions)
-    vel = np.concatenate(velocities)
+    fluid = np.concatenate(positions) if positions else np.zeros((0, dim))
+    vel = np.concatenate(velocities) if velocities else np.zeros((0, dim))
     if len(fluid) == 0:
         raise CaseError(case.file, "fluid_blocks", "<blocks>", "the fluid blocks hold no particle at this spacing")
     kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
@@ -194,7 +210,8 @@ def build(case: Case, variant: str = "reference") -> Simulation:
         colour_kernel=make_kernel("poly6", support, dim),
         density_form=sph["density"],
     )
-    state = build_state(case, mass)
+    control = next((e for e in effects if e.name == "skeletal_control"), None)
+    state = build_state(case, mass, control)
     state.density[:] = rho0  # initial density (the continuity form integrates it from here)
     constraints = [DomainBox(dom["lower"], dom["upper"], dom["periodic"])]
     validator = None

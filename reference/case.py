@@ -79,6 +79,10 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "upper": Param("vector", unit="m"),
         "velocity": Param("vector", None, "m/s"),
     },
+    "fluid_from_control": {
+        "threshold": Param("float", 0.5, doc="fill lattice cells where rho^(x) >= threshold rho0",
+                           check=lambda v: None if 0 < v < 1 else "must be in (0, 1)"),
+    },
     "validation": {
         "type": Param("str", doc="validator name (reference.validators)"),
         "tolerances": Param("table", {}),
@@ -104,7 +108,8 @@ TOLERANCE_SCHEMA = {
     "min": Param("float", None, doc="pass when value >= min"),
 }
 
-TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "effects", "validation", "tiers")
+TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "fluid_from_control", "effects",
+             "validation", "tiers")
 
 
 @dataclass
@@ -291,9 +296,17 @@ def resolve(raw: dict, file: str) -> dict:
         out["boundary"] = b
     else:
         out["boundary"] = None
-    blocks = raw.get("fluid_blocks")
-    if not isinstance(blocks, list) or not blocks:
-        raise CaseError(file, "fluid_blocks", blocks if blocks is not None else "<missing>", "at least one [[fluid_blocks]] is required")
+    out["fluid_from_control"] = None
+    if "fluid_from_control" in raw:
+        out["fluid_from_control"] = resolve_table(file, "fluid_from_control", raw["fluid_from_control"],
+                                                  SCHEMA["fluid_from_control"], dim)
+        if not any(isinstance(e, dict) and e.get("type") == "skeletal_control" for e in raw.get("effects", [])):
+            raise CaseError(file, "fluid_from_control", "<table>", "needs a skeletal_control effect")
+    blocks = raw.get("fluid_blocks", [])
+    if out["fluid_from_control"] is None and (not isinstance(blocks, list) or not blocks):
+        raise CaseError(file, "fluid_blocks", blocks if blocks else "<missing>", "at least one [[fluid_blocks]] (or [fluid_from_control]) is required")
+    if not isinstance(blocks, list):
+        raise CaseError(file, "fluid_blocks", blocks, "expected [[fluid_blocks]] tables")
     out["fluid_blocks"] = []
     for n, block in enumerate(blocks):
         b = resolve_table(file, f"fluid_blocks[{n}]", block, SCHEMA["fluid_block"], dim)

@@ -242,8 +242,9 @@ class DamBreakMartinMoyce(Validator):
 class ShapeMatch(Validator):
     """How well the fluid takes the shape of a control target (sphere keyframe, hand, letters).
 
-    The fluid's voxel image marks the cells (size dx_v) whose centre lies within the lattice covering
-    radius sqrt(d)/2 dx of a fluid particle. At each observation: IoU with the voxelised target of
+    The fluid's voxel image (cells of size dx) is the half level of its colour field,
+    c(x) = sum_j V_j W(x - x_j) >= 1/2 with the case's density kernel and V_j = m_j / rho_j
+    (reference.control.voxels.colour_image). At each observation: IoU with the voxelised target of
     the last keyframe. Metrics, at the observation nearest to ``metric_time`` (default: the last
     keyframe time):
       iou                 voxel intersection over union with the target
@@ -283,16 +284,17 @@ class ShapeMatch(Validator):
             self._keyframe_time = float(spec["time"])
         return self._target_obj
 
-    def shape_metrics(self, state, spacing):
-        from .control.voxels import chamfer, iou, particle_occupancy, voxelise_inside
+    def shape_metrics(self, state, spacing, kernel):
+        from .control.voxels import chamfer, colour_image, iou, voxelise_inside
 
         target = self._target(None)
-        pts = state.position[state.fluid]
+        f = state.fluid
+        pts = state.position[f]
         lo, hi = target.bounds()
         lo = np.minimum(lo, pts.min(axis=0)) - 2 * spacing
         hi = np.maximum(hi, pts.max(axis=0)) + 2 * spacing
         grid = voxelise_inside(target.inside, lo, hi, spacing, self.case.dim)
-        fluid = particle_occupancy(pts, grid, math.sqrt(self.case.dim) / 2 * spacing)
+        fluid = colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
         inside_pts = grid.centres()[grid.mask.ravel()]
         return {
             "iou": iou(fluid, grid.mask),
@@ -305,7 +307,9 @@ class ShapeMatch(Validator):
         if self.mass0 is None:
             self.mass0 = float(sim.state.mass[f].sum())
         out = {"t": sim.state.time, "mass": float(sim.state.mass[f].sum())}
-        out.update(self.shape_metrics(sim.state, sim.spacing))
+        if not np.all(sim.state.density[f] > 0):  # before the first force evaluation
+            sim.state.density[f] = sim.settings.eos.rest_density
+        out.update(self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel))
         return out
 
     def evaluate(self, sim, history):
@@ -329,7 +333,7 @@ class ShapeMatch(Validator):
         sim = build(Case(self.case.name + "_uncontrolled", self.case.file, self.case.tier, data))
         while sim.state.time < t_m - 1e-12:
             sim.step(t_m)
-        return self.shape_metrics(sim.state, sim.spacing)["iou"]
+        return self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel)["iou"]
 
 
 VALIDATORS: dict[str, type[Validator]] = {

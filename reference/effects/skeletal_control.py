@@ -79,6 +79,22 @@ class SkeletalControl(Effect):
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
         self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
 
+    def initial_density(self, x: np.ndarray) -> np.ndarray:
+        """The fitted RBF density rho^(x) of the skeletal particles at the start (kg/m^3): the first
+        keyframe's fit, or for scripted paths the last keyframe's fit moved to the paths' start."""
+        if isinstance(self.motion, PathMotion):
+            fit = self.skeletons[-1].fit
+            centres, _, _ = self.motion.state(self.start_time)
+            from ..control.rbf import design_matrix
+
+            return design_matrix(np.asarray(x, float), centres, fit.radii) @ fit.weights
+        return self.skeletons[0].fit.density(x)
+
+    def initial_bounds(self):
+        centres, _, radii = self.motion.state(self.start_time)
+        reach = 2.0 * float(np.max(radii)) / self.params["kappa"]
+        return centres.min(axis=0) - reach, centres.max(axis=0) + reach
+
     def active(self, t: float) -> bool:
         return self.start_time <= t < self.release_time
 

@@ -38,18 +38,23 @@ def kinetic_energy(state) -> float:
 def wall_crossings(state, container_lower, container_upper, walls, margin: float = 0.0) -> np.ndarray:
     """Boolean mask of fluid particles through a walled side of the container.
 
-    A particle is through a wall when its centre lies more than ``margin`` beyond the wall face; runs
-    use margin = dx/2, the depth of the first layer of wall-particle centres: a fluid particle pressed
-    onto the face (centre within half a spacing of it) is at the wall, not through it.
+    A particle is through a wall when its centre lies more than ``margin`` beyond the wall face while
+    inside the wall's footprint (the container's extent on the other axes): fluid that runs off the
+    edge of a floor and falls past its level has not gone through it. Runs use margin = dx/2, the
+    depth of the first layer of wall-particle centres: a fluid particle pressed onto the face (centre
+    within half a spacing of it) is at the wall, not through it.
     """
     x = state.position
+    lo, hi = np.asarray(container_lower, float), np.asarray(container_upper, float)
     out = np.zeros(state.n, dtype=bool)
     for side in walls:
         k = "xyz".index(side[0])
+        others = [a for a in range(x.shape[1]) if a != k]
+        within = np.all((x[:, others] >= lo[others]) & (x[:, others] <= hi[others]), axis=1)
         if side[1] == "-":
-            out |= x[:, k] < container_lower[k] - margin
+            out |= within & (x[:, k] < lo[k] - margin)
         else:
-            out |= x[:, k] > container_upper[k] + margin
+            out |= within & (x[:, k] > hi[k] + margin)
     return out & state.fluid
 
 

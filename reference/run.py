@@ -163,6 +163,8 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
         "left_domain": sim.n_left_domain,
         "metrics": metrics,
         "passed": passed,
+        "effects_info": {e.name: e.info(float(sim.state.mass[sim.state.fluid].mean()))
+                         for e in sim.effects if hasattr(e, "info")},
         "versions": library_versions(),
         "threads": 1,  # the reference is single-threaded numpy/scipy
         "cpu_count": os.cpu_count(),

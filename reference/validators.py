@@ -262,7 +262,8 @@ class ShapeMatch(Validator):
         "metric_time": Param("float", -1.0, "s", "when the shape metrics are taken (<0: last keyframe time)"),
         "compare_uncontrolled": Param("bool", True, doc="also run the case without control and report its IoU"),
     }
-    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead", "iou_uncontrolled")
+    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead", "iou_uncontrolled",
+               "wall_crossings")
 
     def __init__(self, params, case):
         super().__init__(params, case)
@@ -322,15 +323,18 @@ class ShapeMatch(Validator):
         out["mass_change"] = abs(history[-1]["mass"] - self.mass0) / self.mass0
         out["control_overhead"] = control.seconds / (total - control.seconds) if control else math.nan
         out["iou_uncontrolled"] = self._uncontrolled_iou(t_m) if self.params["compare_uncontrolled"] else 0.0
+        out["wall_crossings"] = float(sim.n_wall_crossings)
         return out
 
     def _uncontrolled_iou(self, t_m):
+        """The same case, same initial state (also when the fluid comes from the control fit), with the
+        control effect removed; its IoU at the metric time."""
         from .build import build
         from .case import Case
 
-        data = {**self.case.data, "effects": [e for e in self.case.data["effects"] if e["type"] != "skeletal_control"],
-                "validation": None}
+        data = {**self.case.data, "validation": None}
         sim = build(Case(self.case.name + "_uncontrolled", self.case.file, self.case.tier, data))
+        sim.effects = [e for e in sim.effects if e.name != "skeletal_control"]
         while sim.state.time < t_m - 1e-12:
             sim.step(t_m)
         return self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel)["iou"]

@@ -14,6 +14,9 @@ def test_wall_crossing_needs_the_centre_past_half_a_spacing():
     crossed = wall_crossings(st, np.zeros(2), np.ones(2), ["x-", "y-"], margin=0.005)
     assert crossed.tolist() == [False, True, True, False]
     assert wall_crossings(st, np.zeros(2), np.ones(2), ["x-"], margin=0.0).tolist() == [True, True, False, False]
+    # beyond the floor's footprint (ran off its edge): not through the floor
+    off_edge = _state([[1.5, -0.5], [0.5, -0.5]])
+    assert wall_crossings(off_edge, np.zeros(2), np.ones(2), ["y-"]).tolist() == [False, True]
 
 
 def test_front_adds_half_a_spacing():

@@ -10,9 +10,9 @@ from reference.case import load_case
 from reference.run import run_case
 
 
-def run_and_check(name, tmp_path, expected_metrics):
+def run_and_check(name, tmp_path, expected_metrics, frames=False):
     case = load_case(name, tier="coarse")
-    result = run_case(case, tmp_path / name, frames=False, progress=False)
+    result = run_case(case, tmp_path / name, frames=frames, progress=False)
     metrics = result["metrics"]
     for m in expected_metrics:
         assert m in metrics and metrics[m]["tolerance"] is not None, f"{name}: {m} has no tolerance"
@@ -56,3 +56,23 @@ def test_hydrostatic_column_3d(tmp_path):
 def test_dam_break_3d_front_speed(tmp_path):
     r = run_and_check("dam_break_3d", tmp_path, ["front_speed_rel_error", "front_shift", "wall_crossings"])
     assert r["metrics"]["front_speed_rel_error"]["tolerance"]["max"] == 0.15
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sphere_keyframe_2d", "sphere_keyframe_3d"])
+def test_sphere_keyframe(tmp_path, name):
+    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead"])
+    m = r["metrics"]
+    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_overhead"]["tolerance"]["max"] == 0.25
+    # without control the same case scores far lower
+    assert m["iou_uncontrolled"]["value"] < 0.5 * m["iou"]["value"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["hand_smoke_3d", "hand_liquid_3d", "letters_path_2d"])
+def test_paper_figure_cases(tmp_path, name):
+    r = run_and_check(name, tmp_path, ["iou", "mass_change"], frames=True)
+    m = r["metrics"]
+    assert m["iou_uncontrolled"]["value"] < 0.5 * m["iou"]["value"]
+    frames = sorted((tmp_path / name / "frames").glob("*.vtp"))  # headless run writes its frames
+    assert len(frames) >= 10 and (tmp_path / name / "series.pvd").exists()

@@ -46,6 +46,8 @@ class SkeletalControl(Effect):
         "contour_spacing": Param("float", 0.0, "m", "d_c (0: no contour particles)", check=non_negative),
         "prune_length": Param("float", 0.0, "m", "leaf arcs shorter than this are pruned", check=non_negative),
         "fit_radii": Param("bool", True, doc="joint SLSQP fit of the RBF radii"),
+        "reeb_axis": Param("int", -1, doc="height axis of the Reeb graph (-1: the principal axis)",
+                           check=lambda v: None if v >= -1 else "must be -1 or an axis index"),
         "start_time": Param("float", 0.0, "s", check=non_negative),
         "release_time": Param("float", float("inf"), "s", "control stops at this time"),
     }
@@ -66,7 +68,8 @@ class SkeletalControl(Effect):
             target = make_target(k["target"], sim.dim)
             self.skeletons.append(skeletonise(
                 target, spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
-                p["contour_spacing"] or None, p["prune_length"], p["fit_radii"]))
+                p["contour_spacing"] or None, p["prune_length"], p["fit_radii"],
+                axis=None if p["reeb_axis"] < 0 else p["reeb_axis"]))
         radii = [s.fit.control_radii(p["kappa"]) for s in self.skeletons]
         if p["paths"]:
             last = self.skeletons[-1]
@@ -78,6 +81,30 @@ class SkeletalControl(Effect):
         self.start_time, self.release_time = p["start_time"], p["release_time"]
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
         self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
+
+    def info(self, fluid_mass: float) -> dict:
+        """Per keyframe: Reeb graph, skeletal particles, RBF fit (lambda, timings, solver agreement)
+        and the fluid particles the fit says each keyframe carries (sum of n_i)."""
+        out = []
+        for t, sk in zip(sorted(k["time"] for k in self.params["keyframes"]), self.skeletons):
+            a = sk.fit.agreement
+            out.append({
+                "time": t, "target": sk.target.name,
+                "reeb_nodes": len(sk.graph.nodes), "reeb_arcs": len(sk.graph.arcs), "reeb_loops": sk.graph.n_loops,
+                "reeb_maxima": sk.graph.count("maximum"), "reeb_minima": sk.graph.count("minimum"),
+                "skeletal_particles": int(sk.particles.n),
+                "skeletal_nodes_arcs_contours": [int(np.count_nonzero(sk.particles.origin == k)) for k in (0, 1, 2)],
+                "rbf_lambda": sk.fit.lam, "rbf_samples": sk.fit.n_samples,
+                "ridge_negative_weights": sk.fit.negative_ridge_weights,
+                "objective_rel_diff": a.objective_rel_diff,
+                "weight_diff_cvxpy": a.max_weight_diff_cvxpy, "weight_diff_nnls": a.max_weight_diff_nnls,
+                "fluid_particles_from_fit": float(sk.fit.particle_counts(fluid_mass).sum()),
+                "control_radius_range": [float(sk.fit.control_radii(self.params["kappa"]).min()),
+                                         float(sk.fit.control_radii(self.params["kappa"]).max())],
+                "seconds": sk.timings,
+            })
+        return {"keyframes": out, "control_particles": int(self.motion.n), "mode": self.params["mode"],
+                "control_seconds": self.seconds}
 
     def initial_density(self, x: np.ndarray) -> np.ndarray:
         """The fitted RBF density rho^(x) of the skeletal particles at the start (kg/m^3): the first

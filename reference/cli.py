@@ -88,8 +88,8 @@ def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = No
     loaded = [load_case(name, tier=tier, overrides=overrides) for name in cases]  # refuse bad input first
     out.mkdir(parents=True, exist_ok=True)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(loaded)))
-    # the longest cases first, so the pool finishes together (3D before 2D)
-    order = sorted(loaded, key=lambda c: -c.dim)
+    # the longest cases first, so the pool finishes together (3D and walled cases before 2D)
+    order = sorted(loaded, key=lambda c: (-c.dim, c["boundary"] is None))
     print(f"validating {len(order)} cases at the {tier} tier on {jobs} process(es)", file=sys.stderr)
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {c.name: pool.submit(_run_one, c, out / c.name, frames) for c in order}
@@ -124,7 +124,10 @@ def cmd_report(args) -> int:
         runs = Path(args.from_results)
         results = [json.loads((d / "metrics.json").read_text()) for d in sorted(runs.iterdir()) if (d / "metrics.json").exists()]
     else:
-        results = validate(args.cases, args.tier, runs, jobs=args.jobs)
+        from .case import available_cases, read_toml
+
+        cases = args.cases or [p.stem for p in available_cases() if "validation" in read_toml(p)]  # canonical and control
+        results = validate(cases, args.tier, runs, jobs=args.jobs)
     figures = validation_figures(runs, out)
     _print_table(results)
     print(f"report: {len(figures)} figures and validation results in {out}")

@@ -96,6 +96,59 @@ def dam_break_figure(runs: list[Path], out: Path) -> Path:
     return path
 
 
+def control_figure(runs: list[Path], out: Path) -> Path:
+    """Per control run: the final fluid against the last keyframe's target with its skeletal particles
+    (3D: projected on x-z), and the IoU over time."""
+    from .control.targets import make_target
+    from .control.voxels import voxelise
+
+    fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 7.6), squeeze=False)
+    for col, run in enumerate(runs):
+        metrics, case = _load(run)
+        st = load_state(run / "state.npz")
+        control = next(e for e in case["effects"] if e["type"] == "skeletal_control")
+        last = sorted(control["keyframes"], key=lambda k: k["time"])[-1]
+        dim = case["case"]["dimension"]
+        target = make_target(last["target"], dim)
+        a, b = (0, 1) if dim == 2 else (0, 2)
+        ax = axes[0][col]
+        grid = voxelise(target, case["sph"]["spacing"])
+        occ = grid.occupied()
+        ax.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
+        f = st.fluid
+        ax.plot(st.position[f, a], st.position[f, b], ".", ms=1.5, color="tab:blue", label="fluid")
+        if (~f).any():
+            ax.plot(st.position[~f, a], st.position[~f, b], ".", ms=1, color="0.4", label="wall")
+        kf = metrics.get("effects_info", {}).get("skeletal_control", {}).get("keyframes", [])
+        if kf:
+            sk = np.array(kf[-1]["skeletal_positions"])
+            ax.plot(sk[:, a], sk[:, b], "r*", ms=6, label="skeletal particles")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)" if dim == 2 else "z (m)")
+        iou = metrics["metrics"]["iou"]["value"]
+        ax.set_title(f"{metrics['case']}\nt = {st.time:.2f} s, IoU {iou:.3f}", fontsize=10)
+        ax.legend(fontsize=7, loc="best")
+        obs = json.loads((run / "observations.json").read_text())
+        ax2 = axes[1][col]
+        ax2.plot([o["t"] for o in obs], [o["iou"] for o in obs], "-o", ms=3, label="controlled")
+        unc = metrics["metrics"].get("iou_uncontrolled", {}).get("value")
+        if unc is not None:
+            ax2.axhline(unc, color="tab:red", ls="--", label=f"no control: {unc:.2f}")
+        tol = metrics["metrics"]["iou"]["tolerance"]
+        if tol and tol.get("min") is not None:
+            ax2.axhline(tol["min"], color="k", ls=":", label=f"gate {tol['min']}")
+        ax2.set_xlabel("t (s)")
+        ax2.set_ylabel("IoU with the last keyframe")
+        ax2.set_ylim(0, 1)
+        ax2.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "control_shapes.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def validation_figures(runs_dir: Path, out: Path) -> list[Path]:
     """Every figure the saved runs under ``runs_dir`` allow, plus index.html; returns the PNG paths."""
     runs_dir, out = Path(runs_dir), Path(out)
@@ -111,6 +164,8 @@ def validation_figures(runs_dir: Path, out: Path) -> list[Path]:
         figures.append(hydrostatic_figure(by_type["hydrostatic_exact"], out))
     if "dam_break_martin_moyce" in by_type:
         figures.append(dam_break_figure(by_type["dam_break_martin_moyce"], out))
+    if "shape_match" in by_type:
+        figures.append(control_figure(by_type["shape_match"], out))
     write_index(runs, figures, out)
     return figures
 

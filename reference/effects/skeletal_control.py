@@ -102,6 +102,8 @@ class SkeletalControl(Effect):
                 "control_radius_range": [float(sk.fit.control_radii(self.params["kappa"]).min()),
                                          float(sk.fit.control_radii(self.params["kappa"]).max())],
                 "seconds": sk.timings,
+                "skeletal_positions": sk.particles.position.tolist(),
+                "skeletal_origin": sk.particles.origin.tolist(),
             })
         return {"keyframes": out, "control_particles": int(self.motion.n), "mode": self.params["mode"],
                 "control_seconds": self.seconds}

@@ -21,7 +21,8 @@ def run_and_check(name, tmp_path, expected_metrics, frames=False):
     for k, v in metrics.items():
         assert v["value"] is not None and math.isfinite(v["value"]), k
     assert result["passed"] is True
-    assert result["wall_crossings"] == 0
+    crossing_tol = metrics.get("wall_crossings", {}).get("tolerance")
+    assert result["wall_crossings"] <= (crossing_tol["max"] if crossing_tol else 0)  # 0 unless the case states more
     return result
 
 

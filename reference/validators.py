@@ -268,11 +268,10 @@ class ShapeMatch(Validator):
     def __init__(self, params, case):
         super().__init__(params, case)
         self.mass0 = None
-        self.uncontrolled = False
 
     def _control(self, sim):
         c = next((e for e in sim.effects if e.name == "skeletal_control"), None)
-        if c is None and not self.uncontrolled:
+        if c is None:
             raise CaseError(self.case.file, "validation.type", self.name, "shape_match needs a skeletal_control effect")
         return c
 

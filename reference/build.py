@@ -15,7 +15,7 @@ import numpy as np
 
 from .boundaries import BOUNDARIES
 from .case import Case
-from .constraints import DomainBox
+from .constraints import DomainBox, WallCollision
 from .context import SPHSettings
 from .effects import EFFECTS
 from .equation_of_state import EQUATIONS_OF_STATE
@@ -71,22 +71,93 @@ def fluid_from_control(case: Case, control) -> np.ndarray:
     return pts[control.initial_density(pts) >= case["fluid_from_control"]["threshold"] * rho0]
 
 
+def block_points(block: dict, spacing: float, rng: np.random.Generator) -> np.ndarray:
+    """Lattice cells of one fluid block: the box, or the ellipsoid inscribed in it; jittered if asked."""
+    pts = lattice(block["lower"], block["upper"], spacing)
+    if block["shape"] == "ellipsoid":
+        lo, hi = np.asarray(block["lower"]), np.asarray(block["upper"])
+        centre, semi = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        r2 = sum(((pts[:, k] - centre[k]) / semi[k]) ** 2 for k in range(pts.shape[1]))
+        pts = pts[r2 <= 1.0]
+    if block["jitter"] > 0:
+        pts = pts + rng.uniform(-block["jitter"], block["jitter"], pts.shape) * spacing
+    return pts
+
+
+# Bytes per particle of a step, for the estimate made before anything is allocated: the state
+# (position, velocity and scratch vectors: 4 d + 6 floats) plus, per neighbour pair, indices (2 int64),
+# distance, kernel value, offset and kernel-gradient vectors (2 d floats) and two temporaries of the
+# same size (the context keeps a few per-pair arrays alive at once).
+def estimated_bytes(n_particles: int, dim: int, support_factor: float) -> int:
+    pairs_per_particle = (math.pi * support_factor**2) if dim == 2 else (4.0 / 3.0 * math.pi * support_factor**3)
+    per_pair = 8 * (2 + 2 + 2 * dim) * 2
+    per_particle = 8 * (4 * dim + 6)
+    return int(n_particles * (per_particle + pairs_per_particle * per_pair))
+
+
+def memory_limit_bytes() -> int:
+    """SKELSPH_MEMORY_LIMIT (bytes) if set, else 80 % of the machine's physical memory."""
+    import os
+
+    env = os.environ.get("SKELSPH_MEMORY_LIMIT")
+    if env:
+        return int(float(env))
+    try:
+        return int(0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        return 16 * 2**30
+
+
+def check_memory(case: Case) -> int:
+    """Estimate the particle count from the block and container sizes before allocating; refuse a case
+    whose estimated memory exceeds the limit. Returns the estimated particle count."""
+    dx = case["sph"]["spacing"]
+    dim = case.dim
+    n = len(case["fluid_points"])
+    for block in case["fluid_blocks"]:
+        n += math.prod(max(round((u - l) / dx), 0) for l, u in zip(block["lower"], block["upper"]))
+    b = case["boundary"]
+    if b is not None and b["walls"]:
+        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
+        inner = [(u - l) / dx for l, u in zip(b["container_lower"], b["container_upper"])]
+        outer = [s + 2 * layers for s in inner]
+        n += int(math.prod(outer) - math.prod(inner))
+    need = estimated_bytes(n, dim, case["sph"]["support_factor"])
+    limit = memory_limit_bytes()
+    if need > limit:
+        raise CaseError(case.file, "sph.spacing", dx,
+                        f"about {n:.3g} particles would need an estimated {need / 2**30:.3g} GiB "
+                        f"(limit {limit / 2**30:.3g} GiB; set SKELSPH_MEMORY_LIMIT to change it)")
+    return n
+
+
 def build_state(case: Case, mass: float, control=None) -> ParticleState:
     dx = case["sph"]["spacing"]
     dim = case.dim
+    rng = np.random.default_rng(case["case"]["seed"])
     positions, velocities = [], []
     if case["fluid_from_control"] is not None:
         pts = fluid_from_control(case, control)
         positions.append(pts)
         velocities.append(np.zeros_like(pts))
     for block in case["fluid_blocks"]:
-        pts = lattice(block["lower"], block["upper"], dx)
+        pts = block_points(block, dx, rng)
         positions.append(pts)
         velocities.append(np.tile(block["velocity"], (len(pts), 1)))
+    if case["fluid_points"]:
+        positions.append(np.array([p["position"] for p in case["fluid_points"]], float))
+        velocities.append(np.array([p["velocity"] for p in case["fluid_points"]], float))
     fluid = np.concatenate(positions) if positions else np.zeros((0, dim))
     vel = np.concatenate(velocities) if velocities else np.zeros((0, dim))
     if len(fluid) == 0:
         raise CaseError(case.file, "fluid_blocks", "<blocks>", "the fluid blocks hold no particle at this spacing")
+    lo, hi = np.asarray(case["domain"]["lower"]), np.asarray(case["domain"]["upper"])
+    outside = np.flatnonzero(((fluid < lo) | (fluid > hi)).any(axis=1))
+    if len(outside):
+        i = int(outside[0])
+        raise CaseError(case.file, "domain", f"{case['domain']['lower']}..{case['domain']['upper']}",
+                        f"fluid particle {i} at {fluid[i].round(6).tolist()} starts outside the domain "
+                        f"({len(outside)} particles outside)")
     kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
     b = case["boundary"]
     if b is not None and b["walls"]:
@@ -106,12 +177,28 @@ class SimulationStats:
         self.neighbour_searches = 0
         self.colour_field_builds = 0
         self.force_evaluations = 0
-        self.limit = ""
+        self.limit = ""  # the limit that governed the last step
+        self.dt_chosen = 0.0  # the last step the time-step rule chose (before landing on the end time)
+        self.limit_counts: dict[str, int] = {}  # steps governed by each limit
+        self.smallest_dt = math.inf  # smallest chosen step
 
     def record(self, ctx):
         self.force_evaluations += 1
         self.neighbour_searches += ctx.computed.count("pairs")
         self.colour_field_builds += ctx.computed.count("colour_field")
+
+
+class BodyAcceleration:
+    """g f(t) of the gravity effect (zero without one): the wall boundary extrapolates pressure with it.
+    A class, not a closure, so that a Simulation can be pickled into a checkpoint."""
+
+    def __init__(self, gravity, dim: int):
+        self.gravity, self.dim = gravity, dim
+
+    def __call__(self, time: float) -> np.ndarray:
+        if self.gravity is None:
+            return np.zeros(self.dim)
+        return self.gravity.g * self.gravity.factor(time)
 
 
 class Simulation:
@@ -145,6 +232,9 @@ class Simulation:
         from .observables import wall_crossings
 
         dt = self.integrator(self, t_limit)
+        st = self.stats
+        st.limit_counts[st.limit] = st.limit_counts.get(st.limit, 0) + 1
+        st.smallest_dt = min(st.smallest_dt, st.dt_chosen)
         for c in self.constraints:
             c.apply(self.state)
         if self._walls is not None:
@@ -157,8 +247,23 @@ class Simulation:
         return int(self.crossed.sum())
 
     @property
+    def n_wall_contacts(self) -> int:
+        return sum(getattr(c, "n_contacts", 0) for c in self.constraints)
+
+    @property
     def n_left_domain(self) -> int:
         return sum(getattr(c, "n_left", 0) for c in self.constraints)
+
+
+def _check_targets_in_domain(case: Case, control) -> None:
+    lo, hi = np.asarray(case["domain"]["lower"]), np.asarray(case["domain"]["upper"])
+    order = np.argsort([k["time"] for k in control.params["keyframes"]], kind="stable")
+    for k, sk in zip(order, control.skeletons):
+        t_lo, t_hi = sk.target.bounds()
+        if np.any(np.asarray(t_lo) < lo) or np.any(np.asarray(t_hi) > hi):
+            raise CaseError(case.file, f"effects.skeletal_control.keyframes[{k}].target", sk.target.name,
+                            f"target bounds {np.round(t_lo, 6).tolist()}..{np.round(t_hi, 6).tolist()} m "
+                            f"leave the domain {lo.tolist()}..{hi.tolist()} m")
 
 
 def build(case: Case, variant: str = "reference") -> Simulation:
@@ -167,6 +272,7 @@ def build(case: Case, variant: str = "reference") -> Simulation:
 
     if variant != "reference":
         raise CaseError(case.file, "variant", variant, "unknown variant (available: reference)")
+    check_memory(case)  # before anything large is allocated
     dim = case.dim
     sph = case["sph"]
     dx = sph["spacing"]
@@ -189,13 +295,7 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     boundary = None
     if case["boundary"] is not None:
         b = case["boundary"]
-        if gravity is None:
-            def body_acceleration(time):
-                return np.zeros(dim)
-        else:
-            def body_acceleration(time):
-                return gravity.g * gravity.factor(time)
-        boundary = BOUNDARIES[b["type"]](body_acceleration=body_acceleration, no_slip=b["no_slip"])
+        boundary = BOUNDARIES[b["type"]](body_acceleration=BodyAcceleration(gravity, dim), no_slip=b["no_slip"])
     dom = case["domain"]
     periodic = np.array(dom["periodic"], dtype=bool)
     lengths = np.where(periodic, np.array(dom["upper"]) - np.array(dom["lower"]), 0.0)
@@ -211,9 +311,14 @@ def build(case: Case, variant: str = "reference") -> Simulation:
         density_form=sph["density"],
     )
     control = next((e for e in effects if e.name == "skeletal_control"), None)
+    if control is not None:
+        _check_targets_in_domain(case, control)
     state = build_state(case, mass, control)
     state.density[:] = rho0  # initial density (the continuity form integrates it from here)
     constraints = [DomainBox(dom["lower"], dom["upper"], dom["periodic"])]
+    b = case["boundary"]
+    if b is not None and b["collision"] and b["walls"]:
+        constraints.insert(0, WallCollision(b["container_lower"], b["container_upper"], b["walls"]))
     validator = None
     if case["validation"] is not None:
         v = case["validation"]

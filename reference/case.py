@@ -36,6 +36,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "dimension": Param("int", check=lambda v: None if v in (2, 3) else "must be 2 or 3"),
         "group": Param("str", "canonical", doc="canonical | stability | control | eulerian"),
         "sources": Param("strs", [], doc="literature the case and its data come from"),
+        "seed": Param("int", 0, doc="seed of every random draw (fluid_blocks jitter)", check=non_negative),
     },
     "time": {
         "start": Param("float", 0.0, "s", check=non_negative),
@@ -49,6 +50,9 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "max_dt": Param("float", math.inf, "s", check=positive),
         "output_interval": Param("float", unit="s", doc="time between written frames", check=positive),
         "observe_interval": Param("float", 0.0, "s", "time between observations (0: every output)", check=non_negative),
+        "checkpoint_interval": Param("float", 0.0, "s", "simulated time between checkpoints (0: none)", check=non_negative),
+        "checkpoint_wall_interval": Param("float", 300.0, "s", "wall-clock time between checkpoints (0: none)",
+                                          check=non_negative),
     },
     "fluid": {
         "rest_density": Param("float", unit="kg/m^3", check=positive),
@@ -73,10 +77,18 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "walls": Param("strs", doc="sides that carry wall particles", choices=SIDES),
         "layers": Param("int", 0, doc="wall particle layers (0: ceil(support/spacing))", check=non_negative),
         "no_slip": Param("bool", True),
+        "collision": Param("bool", False, doc="also stop fluid at the wall faces (constraints.WallCollision)"),
     },
     "fluid_block": {
         "lower": Param("vector", unit="m"),
         "upper": Param("vector", unit="m"),
+        "velocity": Param("vector", None, "m/s"),
+        "shape": Param("str", "box", doc="box, or ellipsoid (inscribed in the box)", choices=("box", "ellipsoid")),
+        "jitter": Param("float", 0.0, doc="uniform random displacement, in spacings (seeded by case.seed)",
+                        check=lambda v: None if 0 <= v < 0.5 else "must be in [0, 0.5)"),
+    },
+    "fluid_point": {
+        "position": Param("vector", unit="m", doc="one extra fluid particle"),
         "velocity": Param("vector", None, "m/s"),
     },
     "fluid_from_control": {
@@ -108,8 +120,8 @@ TOLERANCE_SCHEMA = {
     "min": Param("float", None, doc="pass when value >= min"),
 }
 
-TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "fluid_from_control", "effects",
-             "validation", "tiers")
+TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "fluid_points",
+             "fluid_from_control", "effects", "guard", "validation", "tiers")
 
 
 @dataclass
@@ -186,7 +198,7 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
     for depth, part in enumerate(parts[:-1]):
         if part not in node:
             # allow creating tables the schema knows (e.g. a tolerance entry), refuse others
-            if parts[0] == "validation" and depth >= 1:
+            if (parts[0] == "validation" and depth >= 1) or (parts == ["guard", parts[-1]] and depth == 0):
                 node[part] = {}
             else:
                 raise CaseError(file, key, value, f"{origin} names no key of this case")
@@ -202,6 +214,10 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
         allowed = True
     if not allowed and section == "validation":
         allowed = True
+    if not allowed and section == "guard" and len(parts) == 2:
+        from .guard import GUARD_SCHEMA
+
+        allowed = leaf in GUARD_SCHEMA
     if not allowed:
         raise CaseError(file, key, value, f"{origin} names no key of this case")
     node[leaf] = value
@@ -302,9 +318,21 @@ def resolve(raw: dict, file: str) -> dict:
                                                   SCHEMA["fluid_from_control"], dim)
         if not any(isinstance(e, dict) and e.get("type") == "skeletal_control" for e in raw.get("effects", [])):
             raise CaseError(file, "fluid_from_control", "<table>", "needs a skeletal_control effect")
+    points = raw.get("fluid_points", [])
+    if not isinstance(points, list):
+        raise CaseError(file, "fluid_points", points, "expected [[fluid_points]] tables")
+    out["fluid_points"] = []
+    for n, point in enumerate(points):
+        pt = resolve_table(file, f"fluid_points[{n}]", point, SCHEMA["fluid_point"], dim)
+        if pt["velocity"] is None:
+            pt["velocity"] = [0.0] * dim
+        out["fluid_points"].append(pt)
+    from .guard import GUARD_SCHEMA
+
+    out["guard"] = resolve_table(file, "guard", raw.get("guard", {}), GUARD_SCHEMA, dim)
     blocks = raw.get("fluid_blocks", [])
-    if out["fluid_from_control"] is None and (not isinstance(blocks, list) or not blocks):
-        raise CaseError(file, "fluid_blocks", blocks if blocks else "<missing>", "at least one [[fluid_blocks]] (or [fluid_from_control]) is required")
+    if out["fluid_from_control"] is None and not out["fluid_points"] and (not isinstance(blocks, list) or not blocks):
+        raise CaseError(file, "fluid_blocks", blocks if blocks else "<missing>", "at least one [[fluid_blocks]] (or [[fluid_points]], [fluid_from_control]) is required")
     if not isinstance(blocks, list):
         raise CaseError(file, "fluid_blocks", blocks, "expected [[fluid_blocks]] tables")
     out["fluid_blocks"] = []

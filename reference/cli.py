@@ -1,7 +1,9 @@
 """Command line: ``skelsph run | validate | cases | report``.
 
-Bad input (a case file, an override, a tier) prints one line ``error: FILE: key 'K' = VALUE: reason``
-and exits with status 2, without a traceback.
+Exit status: 0 passed, 1 a metric failed, 2 bad input (one line ``error: FILE: key 'K' = VALUE: reason``,
+no traceback, nothing written), 3 the run went wrong (the guard's one line naming step, time, quantity
+and particle; failure.json and last_good_state.npz in the run directory), 130 interrupted (a checkpoint
+was written: ``skelsph run --resume DIR`` continues).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from .guard import SimulationError
 from .params import CaseError
 
 
@@ -32,11 +35,22 @@ def cmd_cases(args) -> int:
 
 def cmd_run(args) -> int:
     from .case import load_case
-    from .run import run_case
+    from .run import resume_run, run_case
 
-    case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
-    out = Path(args.out or f"runs/{case.name}-{args.tier}")
-    result = run_case(case, out, variant=args.variant, frames=not args.no_frames)
+    if args.resume:
+        if args.case or args.set:
+            raise CaseError("--resume", "case", args.case or args.set, "--resume takes the run directory only")
+        out = Path(args.resume)
+        result = resume_run(out, frames=not args.no_frames)
+    else:
+        if not args.case:
+            raise CaseError("skelsph run", "case", None, "name a case (see `skelsph cases`) or give --resume DIR")
+        case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
+        out = Path(args.out or f"runs/{case.name}-{args.tier}")
+        result = run_case(case, out, variant=args.variant, frames=not args.no_frames, max_steps=args.max_steps)
+    if not result.get("complete", True):
+        print(f"stopped after {result['n_steps']} steps at t = {result['time']:.6g} s (--max-steps); results in {out}")
+        return 0
     _print_table([result])
     print(f"results in {out}")
     return 0 if result["passed"] else 1
@@ -139,12 +153,14 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="run one case and write its results directory")
-    p.add_argument("case", help="case name (see `skelsph cases`) or path to a .toml file")
+    p.add_argument("case", nargs="?", help="case name (see `skelsph cases`) or path to a .toml file")
     p.add_argument("--tier", default="coarse")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key (repeatable)")
     p.add_argument("--out", help="results directory (default runs/CASE-TIER)")
     p.add_argument("--variant", default="reference")
     p.add_argument("--no-frames", action="store_true", help="write no .vtp frames")
+    p.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR from its last checkpoint")
+    p.add_argument("--max-steps", type=int, metavar="N", help="stop after N steps (a smoke run; no metrics)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="run cases, print the metric table, exit 1 on any failure")
@@ -173,8 +189,12 @@ def main(argv: list[str] | None = None) -> int:
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except SimulationError as exc:
+        print(f"error: the run went wrong: {exc} (last good state and failure.json in the run directory)",
+              file=sys.stderr)
+        return 3
+    except KeyboardInterrupt as exc:
+        print(str(exc) or "interrupted", file=sys.stderr)
         return 130
 
 

@@ -3,6 +3,13 @@
 DomainBox: periodic axes wrap positions into [lower, upper); on bounded axes a fluid particle that
 leaves the box is put back on its face with zero velocity and counted as having left the domain
 (so mass is conserved and the count is reported in metrics.json).
+
+WallCollision (boundary.collision = true): a fluid particle whose centre has passed a walled face of
+the container, inside the wall's footprint, is put back on the face and loses its velocity into the
+wall (a perfectly inelastic collision, as in Mueller et al. 2003 §4.4 container handling). It backs up
+the Adami wall particles where their pressure cannot: isolated particles, which carry no pressure, and
+light or fast fluid. Every particle it ever touched is counted (``wall_contacts`` in metrics.json), so a
+case that leans on it shows it.
 """
 
 from __future__ import annotations
@@ -39,3 +46,39 @@ class DomainBox:
     @property
     def n_left(self) -> int:
         return 0 if self.left is None else int(self.left.sum())
+
+
+class WallCollision:
+    name = "wall_collision"
+
+    def __init__(self, container_lower, container_upper, walls):
+        self.lower = np.asarray(container_lower, dtype=np.float64)
+        self.upper = np.asarray(container_upper, dtype=np.float64)
+        self.walls = [("xyz".index(side[0]), side[1]) for side in walls]
+        self.touched: np.ndarray | None = None
+
+    def apply(self, state) -> None:
+        x, v = state.position, state.velocity
+        if self.touched is None:
+            self.touched = np.zeros(state.n, dtype=bool)
+        f = state.fluid
+        for k, sign in self.walls:
+            within = f.copy()
+            for a in range(state.dim):
+                if a != k:
+                    within &= (x[:, a] >= self.lower[a]) & (x[:, a] <= self.upper[a])
+            if sign == "-":
+                hit = within & (x[:, k] < self.lower[k])
+                if np.any(hit):
+                    x[hit, k] = self.lower[k]
+                    v[hit, k] = np.maximum(v[hit, k], 0.0)
+            else:
+                hit = within & (x[:, k] > self.upper[k])
+                if np.any(hit):
+                    x[hit, k] = self.upper[k]
+                    v[hit, k] = np.minimum(v[hit, k], 0.0)
+            self.touched |= hit
+
+    @property
+    def n_contacts(self) -> int:
+        return 0 if self.touched is None else int(self.touched.sum())

@@ -46,6 +46,7 @@ def step_symplectic_euler(sim, t_limit: float) -> float:
     state = sim.state
     a, ctx = evaluate_accelerations(sim, state)
     dt, sim.stats.limit = choose_time_step(ctx, sim.effects, a, sim.time_settings)
+    sim.stats.dt_chosen = dt
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
     f = state.fluid
     state.velocity[f] += dt * a[f]
@@ -66,6 +67,7 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     continuity = _continuity(sim, ctx0)
     rate0 = ctx0.density_rate if continuity else None  # at (x^n, v^n) before anything moves
     dt, sim.stats.limit = choose_time_step(ctx0, sim.effects, a0, sim.time_settings)
+    sim.stats.dt_chosen = dt
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
     f = state.fluid
     v_half = state.velocity.copy()

@@ -6,7 +6,16 @@ A run directory holds
   observations.json  the validator's observations over time
   state.npz          the final state
   progress.jsonl     a progress log (one JSON object per line)
+  checkpoint.pkl     the latest checkpoint while the run is going (removed when it completes)
+  failure.json       why a run stopped (guard failure), with last_good_state.npz beside it
   metrics.json       written last: its presence means the run completed
+
+Checkpoints pickle the whole Simulation (state, integrator caches, effect and validator state) with the
+loop's bookkeeping, atomically (write, then rename), every ``time.checkpoint_interval`` simulated seconds
+and every ``time.checkpoint_wall_interval`` wall seconds, and on SIGINT. ``resume_run(dir)`` continues
+from the latest; the result is bitwise identical to an uninterrupted run (tests/test_resume.py), because
+nothing in a step depends on the wall clock. A checkpoint is only read back by the code version that
+wrote it (the commit is checked) and only for the case whose hash it carries.
 """
 
 from __future__ import annotations
@@ -23,21 +32,19 @@ import tomli_w
 
 from .build import build
 from .case import Case
-from .output import git_commit, library_versions, write_frame, write_json, write_pvd, write_state
+from .guard import RunGuard, SimulationError
+from .output import (atomic_write_bytes, git_commit, library_versions, write_frame, write_json, write_pvd,
+                     write_state)
+from .params import CaseError
+
+CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT_FORMAT = 1
+
+__all__ = ["run_case", "resume_run", "SimulationError", "RunInterrupted", "evaluate_metrics"]
 
 
-class SimulationError(RuntimeError):
-    """The state became non-finite; the message names step, time, quantity and particle."""
-
-
-def _check_finite(sim) -> None:
-    st = sim.state
-    for name in ("position", "velocity"):
-        arr = getattr(st, name)
-        bad = ~np.isfinite(arr).all(axis=1)
-        if np.any(bad):
-            idx = int(np.flatnonzero(bad)[0])
-            raise SimulationError(f"step {sim.n_steps}, t = {st.time:.6g} s: {name} of particle {idx} is not finite")
+class RunInterrupted(KeyboardInterrupt):
+    """SIGINT during a run: a checkpoint was written; ``str()`` says how to resume."""
 
 
 def evaluate_metrics(case: Case, values: dict[str, float]) -> tuple[dict, bool]:
@@ -65,8 +72,8 @@ def evaluate_metrics(case: Case, values: dict[str, float]) -> tuple[dict, bool]:
 class Progress:
     """tqdm bar on a terminal, JSON lines in the run directory always."""
 
-    def __init__(self, case: Case, out: Path, show: bool):
-        self.log = open(out / "progress.jsonl", "w")
+    def __init__(self, case: Case, out: Path, show: bool, append: bool = False):
+        self.log = open(out / "progress.jsonl", "a" if append else "w")
         self.t0, self.t1 = case["time"]["start"], case["time"]["end"]
         self.bar = None
         if show and sys.stderr.isatty():
@@ -92,63 +99,181 @@ class Progress:
         self.log.close()
 
 
+class _Loop:
+    """The time loop's bookkeeping (pickled into checkpoints with the Simulation)."""
+
+    def __init__(self, sim):
+        t = sim.state.time
+        self.series: list[tuple[float, str]] = []
+        self.history: list[dict] = []
+        self.next_output = t
+        self.next_observe = t
+        self.next_checkpoint = t
+        self.wall_before = 0.0  # wall and CPU seconds of earlier segments of a resumed run
+        self.cpu_before = 0.0
+        self.segments = 1
+
+
+class _Interrupt:
+    """SIGINT sets a flag; the loop checkpoints at the next step boundary (never mid-step)."""
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+        return False
+
+
+def _write_checkpoint(out: Path, sim, loop: _Loop) -> None:
+    import pickle
+
+    blob = pickle.dumps({"format": CHECKPOINT_FORMAT, "case_hash": sim.case.hash, "git_commit": git_commit(),
+                         "step": sim.n_steps, "time": sim.state.time, "sim": sim, "loop": loop},
+                        protocol=pickle.HIGHEST_PROTOCOL)
+    atomic_write_bytes(out / CHECKPOINT, blob)
+
+
 def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames: bool = True,
-             progress: bool = True) -> dict:
-    """Run ``case`` to its end time and write its results directory. Returns the metrics.json dict."""
+             progress: bool = True, max_steps: int | None = None) -> dict:
+    """Run ``case`` to its end time and write its results directory. Returns the metrics.json dict.
+
+    ``max_steps`` stops after that many steps (a smoke run: no metrics.json is written, the returned
+    dict has ``complete = False``). A guard failure raises SimulationError after writing failure.json
+    and last_good_state.npz; SIGINT raises RunInterrupted after writing a checkpoint."""
     out = Path(out_dir)
+    sim = build(case, variant)  # refuses bad input before anything is written
     out.mkdir(parents=True, exist_ok=True)
-    if (out / "metrics.json").exists():
-        os.remove(out / "metrics.json")  # an old result must not pass for this run's
-    sim = build(case, variant)
+    for stale in ("metrics.json", "failure.json", "last_good_state.npz", CHECKPOINT):
+        if (out / stale).exists():
+            os.remove(out / stale)  # an old result must not pass for this run's
     (out / "case.toml").write_text(tomli_w.dumps(_toml_ready(case.data)))
     (out / "case_hash.txt").write_text(case.hash + "\n")
+    loop = _Loop(sim)
+    return _advance(sim, loop, out, frames, progress, max_steps, append=False)
+
+
+def resume_run(out_dir: str | Path, frames: bool = True, progress: bool = True) -> dict:
+    """Continue the run in ``out_dir`` from its latest checkpoint."""
+    import pickle
+
+    out = Path(out_dir)
+    where = str(out / CHECKPOINT)
+    if (out / "metrics.json").exists():
+        raise CaseError(str(out), "--resume", str(out), "this run is complete (metrics.json exists); nothing to resume")
+    if not (out / CHECKPOINT).exists():
+        raise CaseError(str(out), "--resume", str(out), f"no checkpoint ({CHECKPOINT}) in this directory")
+    try:
+        data = pickle.loads((out / CHECKPOINT).read_bytes())
+    except Exception as exc:  # a truncated or foreign file: pickle raises several types
+        raise CaseError(where, "checkpoint", CHECKPOINT, f"cannot be read ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
+        raise CaseError(where, "format", data.get("format") if isinstance(data, dict) else "?",
+                        f"unknown checkpoint format (expected {CHECKPOINT_FORMAT})")
+    hash_file = out / "case_hash.txt"
+    if hash_file.exists() and hash_file.read_text().strip() != data["case_hash"]:
+        raise CaseError(where, "case_hash", data["case_hash"], f"does not match {hash_file} ({hash_file.read_text().strip()})")
+    commit = git_commit()
+    if data["git_commit"] != commit:
+        raise CaseError(where, "git_commit", data["git_commit"], f"written by another code version (now {commit}); "
+                        "rerun the case instead")
+    sim, loop = data["sim"], data["loop"]
+    loop.segments += 1
+    return _advance(sim, loop, out, frames, progress, None, append=True)
+
+
+def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_steps: int | None,
+             append: bool) -> dict:
+    case = sim.case
     t_cfg = case["time"]
     t_end = t_cfg["end"]
     frame_dir = out / "frames"
     if frames:
         frame_dir.mkdir(exist_ok=True)
-    series: list[tuple[float, str]] = []
-    history: list[dict] = []
-    next_output = sim.state.time
-    next_observe = sim.state.time
-    bar = Progress(case, out, progress)
+    guard = getattr(sim, "guard", None)
+    if guard is None:
+        guard = sim.guard = RunGuard(case["guard"], sim)
+    bar = Progress(case, out, progress, append=append)
     start = wallclock.perf_counter()
     cpu_start = wallclock.thread_time()
+    last_wall_checkpoint = start
     eps = 1e-12 * max(1.0, t_end)
+    steps_here = 0
     try:
-        while True:
-            t = sim.state.time
-            if sim.validator is not None and t >= next_observe - eps:
-                history.append(sim.validator.observe(sim))
-                next_observe += t_cfg["observe_interval"]
-            if frames and t >= next_output - eps:
-                name = f"frame_{len(series):05d}.vtp"
-                write_frame(frame_dir / name, sim.state)
-                series.append((t, f"frames/{name}"))
-                write_pvd(out / "series.pvd", series)
-                next_output += t_cfg["output_interval"]
-            if t >= t_end - eps:
-                break
-            dt = sim.step(t_end)
-            if sim.n_steps % 10 == 0:
-                _check_finite(sim)
-            bar.update(sim, dt)
+        with _Interrupt() as interrupt:
+            while True:
+                t = sim.state.time
+                if sim.validator is not None and t >= loop.next_observe - eps:
+                    loop.history.append(sim.validator.observe(sim))
+                    loop.next_observe += t_cfg["observe_interval"]
+                if frames and t >= loop.next_output - eps:
+                    name = f"frame_{len(loop.series):05d}.vtp"
+                    write_frame(frame_dir / name, sim.state)
+                    loop.series.append((t, f"frames/{name}"))
+                    write_pvd(out / "series.pvd", loop.series)
+                    loop.next_output += t_cfg["output_interval"]
+                if t >= t_end - eps or (max_steps is not None and steps_here >= max_steps):
+                    break
+                now = wallclock.perf_counter()
+                due_sim = t_cfg["checkpoint_interval"] > 0 and t >= loop.next_checkpoint - eps and sim.n_steps > 0
+                due_wall = t_cfg["checkpoint_wall_interval"] > 0 and now - last_wall_checkpoint >= t_cfg["checkpoint_wall_interval"]
+                if due_sim or due_wall or interrupt.requested:
+                    if due_sim:
+                        while loop.next_checkpoint <= t + eps:
+                            loop.next_checkpoint += t_cfg["checkpoint_interval"]
+                    loop.wall_before += now - start
+                    loop.cpu_before += wallclock.thread_time() - cpu_start
+                    start, cpu_start = now, wallclock.thread_time()
+                    _write_checkpoint(out, sim, loop)
+                    last_wall_checkpoint = now
+                    if interrupt.requested:
+                        raise RunInterrupted(f"interrupted at step {sim.n_steps}, t = {t:.6g} s; checkpoint written; "
+                                             f"resume with: skelsph run --resume {out}")
+                dt = sim.step(t_end)
+                steps_here += 1
+                guard.after_step(sim, dt, sim.stats.dt_chosen)
+                bar.update(sim, dt)
+    except SimulationError as exc:
+        write_state(out / "last_good_state.npz", guard.last_good)
+        write_json(out / "failure.json", {**exc.as_dict(), "last_good_step": guard.last_good_step,
+                                          "last_good_time": guard.last_good.time, "case": case.name,
+                                          "case_hash": case.hash})
+        raise
     finally:
         bar.close()
-        write_json(out / "observations.json", history)
-    _check_finite(sim)
-    wall = wallclock.perf_counter() - start
+        write_json(out / "observations.json", loop.history)
+    guard.check(sim, sim.stats.dt_chosen)
+    wall = loop.wall_before + wallclock.perf_counter() - start
     sim.wall_seconds = wall
-    sim.cpu_seconds = wallclock.thread_time() - cpu_start
+    sim.cpu_seconds = loop.cpu_before + wallclock.thread_time() - cpu_start
     write_state(out / "state.npz", sim.state)
-    values = sim.validator.evaluate(sim, history) if sim.validator is not None else {}
+    if max_steps is not None and sim.state.time < t_end - eps:
+        return {"case": case.name, "complete": False, "n_steps": sim.n_steps, "time": sim.state.time,
+                "passed": True, "metrics": {}, "wall_seconds": wall}
+    values = sim.validator.evaluate(sim, loop.history) if sim.validator is not None else {}
     metrics, passed = evaluate_metrics(case, values)
     n_fluid = sim.state.n_fluid
     result = {
         "case": case.name,
         "case_hash": case.hash,
         "tier": case.tier,
-        "variant": variant,
+        "variant": sim.variant,
+        "complete": True,
         "dimension": case.dim,
         "n_fluid": n_fluid,
         "n_particles": sim.state.n,
@@ -156,21 +281,29 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
         "simulated_time": sim.state.time - t_cfg["start"],
         "wall_seconds": wall,
         "cpu_seconds": sim.cpu_seconds,
+        "run_segments": loop.segments,
         "particle_steps_per_second": n_fluid * sim.n_steps / wall if wall > 0 else math.nan,
         "neighbour_searches": sim.stats.neighbour_searches,
         "colour_field_builds": sim.stats.colour_field_builds,
+        "time_step_limits": dict(sim.stats.limit_counts),
+        "smallest_dt": sim.stats.smallest_dt,
         "wall_crossings": sim.n_wall_crossings,
         "left_domain": sim.n_left_domain,
+        "wall_contacts": sim.n_wall_contacts,
         "metrics": metrics,
         "passed": passed,
         "effects_info": {e.name: e.info(float(sim.state.mass[sim.state.fluid].mean()))
                          for e in sim.effects if hasattr(e, "info")},
         "versions": library_versions(),
         "threads": 1,  # the reference is single-threaded numpy/scipy
+        "thread_environment": {k: os.environ[k] for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS",
+                                                           "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS") if k in os.environ},
         "cpu_count": os.cpu_count(),
         "git_commit": git_commit(),
     }
     write_json(out / "metrics.json", result)
+    if (out / CHECKPOINT).exists():
+        os.remove(out / CHECKPOINT)  # complete: metrics.json is the record now
     return result
 
 

@@ -4,6 +4,19 @@ c_S = sum_j V_j W_poly6,  n = grad c_S,  kappa = -lap c_S / |n|,
 f_i = sigma kappa n / |n| = -sigma lap c_S n / |n|   where |n_i| > l~ / h (surface particles only),
 a_i = f_i / rho_i.
 
+``curvature = "normalised_normal"`` (equations.md §4, the optional geometric curvature; Morris 2000
+eqs. 30-34) replaces kappa by kappa_i = -div(n^)_i = -sum_j V_j (n^_j - n^_i) . grad_i W_ij over the
+neighbours j with a reliable normal (|n_j| > l~ / h), renormalised by the kernel mass of those
+neighbours (Morris' correction for the truncated support at the surface), and uses f_i = sigma kappa_i n_i.
+Mueller's kappa = -lap c_S / |n| is only the curvature when the kernel is small against the radius of
+curvature; with few particles per radius it is not (tests/test_stability.py: the droplet case).
+
+``normalise_delta = true``: the surface delta |n| must integrate to 1 across the interface (c_S goes from
+1 to 0), but a free surface has no particles outside it, so c_S at the outermost particles is still about
+one half and the thresholded band integrates to less. The force is divided by that integral,
+D = sum_k |n(z_k)| dx over the rows z_k of a flat lattice half-space with |n| above the threshold
+(computed once from the kernel, like the particle mass; ``delta_integral`` in the run's effect info).
+
 sigma is the surface tension coefficient (N/m); l~ the dimensionless threshold (equations.md A8,
 default 0.3; |n| ~ 1/h at a free surface). Capillary limit dt <= sqrt(rho0 h^3 / (2 pi sigma))
 (Brackbill, Kothe & Zemach 1992).
@@ -22,6 +35,9 @@ class SurfaceTensionMueller2003(Effect):
     parameters = {
         "surface_tension": Param("float", unit="N/m", doc="sigma", check=non_negative),
         "threshold": Param("float", 0.3, doc="l~: surface where |n| > l~ / support_radius", check=positive),
+        "curvature": Param("str", "mueller2003", doc="mueller2003 (-lap c / |n|) or normalised_normal (-div n^)",
+                           choices=("mueller2003", "normalised_normal")),
+        "normalise_delta": Param("bool", False, doc="divide by the lattice integral of the surface delta"),
     }
 
     def __init__(self, params, sim):
@@ -29,14 +45,67 @@ class SurfaceTensionMueller2003(Effect):
         self.sigma = params["surface_tension"]
         self.threshold = params["threshold"] / sim.support_radius  # 1/m
         self.rest_density = sim.rest_density
+        self.geometric = params["curvature"] == "normalised_normal"
+        self.delta_integral = self.lattice_delta_integral(sim) if params["normalise_delta"] else 1.0
+
+    def lattice_delta_integral(self, sim) -> float:
+        """D = sum over rows k of |n_k| dx on a flat lattice half-space (z < 0, cell centres), volumes dx^d."""
+        from ..smoothing_kernels import make_kernel
+
+        dx, h, dim = sim.spacing, sim.support_radius, sim.dim
+        kernel = make_kernel("poly6", h, dim)
+        reach = int(np.ceil(h / dx)) + 1
+        lateral = np.arange(-reach, reach + 1) * dx
+        depth = -(np.arange(2 * reach + 2) + 0.5) * dx
+        axes = [lateral] * (dim - 1) + [depth]
+        grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        total = 0.0
+        for z in depth[: reach + 1]:
+            probe = np.zeros(dim)
+            probe[-1] = z
+            r = probe - grid
+            dist = np.sqrt((r**2).sum(axis=1))
+            near = (dist < h) & (dist > 0)
+            n = (dx**dim * kernel.gradient(r[near], dist[near])).sum(axis=0)
+            norm = float(np.sqrt((n**2).sum()))
+            if norm > self.threshold:
+                total += norm * dx
+        return total
+
+    def info(self, fluid_mass: float) -> dict:
+        return {"delta_integral": self.delta_integral, "curvature": self.params["curvature"]}
 
     def acceleration(self, ctx):
         _, n, lap = ctx.colour_field
         norm = np.sqrt((n**2).sum(axis=1))
         surface = ctx.state.fluid & (norm > self.threshold)
         a = np.zeros_like(n)
-        a[surface] = -self.sigma * lap[surface, None] * n[surface] / (norm[surface, None] * ctx.density[surface, None])
+        if self.geometric:
+            kappa = self._geometric_curvature(ctx, n, norm, surface)
+            a[surface] = self.sigma * kappa[surface, None] * n[surface] / (ctx.density[surface, None] * self.delta_integral)
+            return a
+        a[surface] = -self.sigma * lap[surface, None] * n[surface] / (norm[surface, None] * ctx.density[surface, None]
+                                                                      * self.delta_integral)
         return a
+
+    def _geometric_curvature(self, ctx, n, norm, surface):
+        st = ctx.state
+        pairs = ctx.fluid_pairs
+        kernel = ctx.settings.colour_kernel
+        nhat = np.zeros_like(n)
+        nhat[surface] = n[surface] / norm[surface, None]
+        volume = st.mass / ctx.density
+        i, j = pairs.i, pairs.j
+        use = surface[j]
+        Vj = np.where(use, volume[j], 0.0)
+        grad = kernel.gradient(pairs.r_ij, pairs.distance)
+        div = pairs.sum(Vj * np.einsum("ij,ij->i", nhat[j] - nhat[i], grad))
+        w0 = kernel.value(np.zeros(1))[0]
+        w = kernel.value(pairs.distance)
+        fluid_j = st.fluid[j]
+        full = pairs.sum(np.where(fluid_j, volume[j], 0.0) * w, volume * w0)
+        part = pairs.sum(Vj * w, volume * w0)
+        return -div * np.divide(full, part, out=np.ones_like(full), where=part > 0)
 
     def time_step_limits(self, ctx, coefficients):
         if self.sigma <= 0:

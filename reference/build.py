@@ -19,7 +19,7 @@ from .constraints import DomainBox, WallCollision
 from .context import SPHSettings
 from .effects import EFFECTS
 from .equation_of_state import EQUATIONS_OF_STATE
-from .params import CaseError
+from .params import CaseError, EffectParamError
 from .smoothing_kernels import lattice_sum, make_kernel
 from .state import ParticleKind, ParticleState
 
@@ -273,6 +273,9 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     if variant != "reference":
         raise CaseError(case.file, "variant", variant, "unknown variant (available: reference)")
     check_memory(case)  # before anything large is allocated
+    if case["time"]["step"] == "adaptive" and not case["effects"] and not math.isfinite(case["time"]["max_dt"]):
+        raise CaseError(case.file, "time.step", "adaptive", "no effect is declared, so nothing limits an adaptive "
+                        "step: set time.step = 'fixed' and time.dt, or time.max_dt")
     dim = case.dim
     sph = case["sph"]
     dx = sph["spacing"]
@@ -288,6 +291,8 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     for e in case["effects"]:
         try:
             effects.append(EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info))
+        except EffectParamError as exc:
+            raise CaseError(case.file, f"effects.{e['type']}.{exc.key}", exc.value, exc.reason) from None
         except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
             reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
             raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None

@@ -284,7 +284,7 @@ def resolve(raw: dict, file: str) -> dict:
     fluid = resolve_table(file, "fluid", raw["fluid"], SCHEMA["fluid"], dim)
     eos = fluid["eos"]
     eos_type = eos.get("type")
-    if eos_type not in EOS_SCHEMA:
+    if not isinstance(eos_type, str) or eos_type not in EOS_SCHEMA:
         raise CaseError(file, "fluid.eos.type", eos_type, f"unknown equation of state (known: {', '.join(EOS_SCHEMA)})")
     fluid["eos"] = resolve_table(file, "fluid.eos", eos, EOS_SCHEMA[eos_type], dim)
     out["fluid"] = fluid
@@ -353,7 +353,7 @@ def resolve(raw: dict, file: str) -> dict:
         if not isinstance(effect, dict) or "type" not in effect:
             raise CaseError(file, f"effects[{n}].type", "<missing>", "every effect needs a type")
         etype = effect["type"]
-        if etype not in EFFECTS:
+        if not isinstance(etype, str) or etype not in EFFECTS:
             raise CaseError(file, f"effects[{n}].type", etype, f"unknown effect type (known: {', '.join(sorted(EFFECTS))})")
         if etype in seen:
             raise CaseError(file, f"effects[{n}].type", etype, "effect declared twice")
@@ -365,7 +365,7 @@ def resolve(raw: dict, file: str) -> dict:
         if not isinstance(v, dict) or "type" not in v:
             raise CaseError(file, "validation.type", "<missing>", "validation needs a type")
         vtype = v["type"]
-        if vtype not in VALIDATORS:
+        if not isinstance(vtype, str) or vtype not in VALIDATORS:
             raise CaseError(file, "validation.type", vtype, f"unknown validator (known: {', '.join(sorted(VALIDATORS))})")
         spec = {"type": Param("str"), "tolerances": Param("table", {}), **VALIDATORS[vtype].parameters}
         val = resolve_table(file, "validation", v, spec, dim)

@@ -22,6 +22,15 @@ class CaseError(ValueError):
         super().__init__(f"{self.file}: key '{key}' = {value!r}: {reason}")
 
 
+class EffectParamError(ValueError):
+    """An effect refuses one of its parameters; build() turns it into a CaseError naming
+    ``effects.<type>.<key>`` in the case file."""
+
+    def __init__(self, key: str, value: Any, reason: str):
+        self.key, self.value, self.reason = key, value, reason
+        super().__init__(f"{key} = {value!r}: {reason}")
+
+
 @dataclass(frozen=True)
 class Param:
     """One key: kind is 'float', 'int', 'bool', 'str', 'vector' (dim floats), 'floats', 'strs',

@@ -36,6 +36,7 @@ from .guard import RunGuard, SimulationError
 from .output import (atomic_write_bytes, git_commit, library_versions, write_frame, write_json, write_pvd,
                      write_state)
 from .params import CaseError
+from .timestep import NoTimeStepLimit
 
 CHECKPOINT = "checkpoint.pkl"
 CHECKPOINT_FORMAT = 1
@@ -244,7 +245,10 @@ def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_step
                     if interrupt.requested:
                         raise RunInterrupted(f"interrupted at step {sim.n_steps}, t = {t:.6g} s; checkpoint written; "
                                              f"resume with: skelsph run --resume {out}")
-                dt = sim.step(t_end)
+                try:
+                    dt = sim.step(t_end)
+                except NoTimeStepLimit as exc:
+                    raise SimulationError(sim.n_steps, t, "time step", -1, math.inf, str(exc)) from None
                 steps_here += 1
                 guard.after_step(sim, dt, sim.stats.dt_chosen)
                 bar.update(sim, dt)

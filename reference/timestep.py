@@ -32,12 +32,17 @@ def time_step_limits(ctx, effects, acceleration: np.ndarray, time_settings: dict
     return limits
 
 
+class NoTimeStepLimit(ValueError):
+    """Adaptive stepping with nothing to limit the step (no pressure or viscous effect, zero forces)."""
+
+
 def choose_time_step(ctx, effects, acceleration, time_settings) -> tuple[float, str]:
     """(dt, name of the governing limit)."""
     if time_settings["step"] == "fixed":
         return time_settings["dt"], "fixed"
     limits = time_step_limits(ctx, effects, acceleration, time_settings)
     if not limits:
-        raise ValueError("adaptive time step: no effect imposes a limit; set time.step = 'fixed' and time.dt")
+        raise NoTimeStepLimit("adaptive time step: no effect imposes a limit and every acceleration is zero; "
+                              "set time.step = 'fixed' and time.dt, or time.max_dt")
     name = min(limits, key=limits.get)
     return limits[name], name

@@ -24,9 +24,17 @@ class VoxelGrid:
         return self.centres()[self.mask.ravel()]
 
 
+MAX_VOXELS = 2e8  # refused before allocating: a target at a far too fine voxel spacing
+VOXEL_BYTES = 8 * 4 + 1  # the centres (d <= 3 float64) plus the mask, per voxel
+
+
 def voxelise_inside(inside, lower, upper, spacing, dim) -> VoxelGrid:
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     shape = np.maximum(np.ceil((upper - lower) / spacing).astype(int), 1)
+    count = float(np.prod(shape.astype(float)))
+    if count > MAX_VOXELS:
+        raise ValueError(f"voxel spacing {spacing:g} m would need {count:.3g} voxels "
+                         f"(about {count * VOXEL_BYTES / 2**30:.3g} GiB; limit {MAX_VOXELS:.0e})")
     grid = VoxelGrid(np.zeros(shape, bool), lower, float(spacing))
     grid.mask = inside(grid.centres()).reshape(shape)
     return grid

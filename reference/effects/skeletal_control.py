@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree  # filtered velocity neighbours
 from ..control.motion import KeyframeMotion, PathMotion
 from ..control.pipeline import groups_of, skeletonise
 from ..control.targets import make_target
-from ..params import Param, non_negative, positive
+from ..params import EffectParamError, Param, non_negative, positive
 from .base import Effect
 
 
@@ -59,17 +59,34 @@ class SkeletalControl(Effect):
         self.detail_preserving = p["mode"] == "detail_preserving"
         self.filter_radius = p["filter_factor"] * sim.support_radius
         spacing = p["voxel_spacing"] or sim.spacing
-        frames = sorted(p["keyframes"], key=lambda k: k["time"])
+        if not p["keyframes"]:
+            raise EffectParamError("keyframes", [], "at least one keyframe is needed")
+        for n, k in enumerate(p["keyframes"]):
+            for key in ("time", "target"):
+                if key not in k:
+                    raise EffectParamError(f"keyframes[{n}].{key}", "<missing>", "required key is missing")
+            if isinstance(k["time"], bool) or not isinstance(k["time"], (int, float)) or not np.isfinite(k["time"]):
+                raise EffectParamError(f"keyframes[{n}].time", k["time"], "expected a finite number (s)")
+            if not isinstance(k["target"], dict) or "type" not in k["target"]:
+                raise EffectParamError(f"keyframes[{n}].target", k["target"], "expected a table with a type")
         times = [float(k["time"]) for k in p["keyframes"]]
         if times != sorted(times) or len(set(times)) != len(times):
-            raise ValueError(f"keyframe times must be strictly increasing, got {times}")
+            raise EffectParamError("keyframes.time", times, "keyframe times must be strictly increasing")
+        frames = p["keyframes"]
         self.skeletons = []
-        for k in frames:
-            target = make_target(k["target"], sim.dim)
-            self.skeletons.append(skeletonise(
-                target, spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
-                p["contour_spacing"] or None, p["prune_length"], p["fit_radii"],
-                axis=None if p["reeb_axis"] < 0 else p["reeb_axis"]))
+        for n, k in enumerate(frames):
+            try:
+                target = make_target(k["target"], sim.dim)
+                if target.dim != sim.dim:
+                    raise ValueError(f"a {target.dim}D target in a {sim.dim}D case")
+                self.skeletons.append(skeletonise(
+                    target, spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
+                    p["contour_spacing"] or None, p["prune_length"], p["fit_radii"],
+                    axis=None if p["reeb_axis"] < 0 else p["reeb_axis"]))
+            except KeyError as exc:
+                raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
+            except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
+                raise EffectParamError(f"keyframes[{n}].target", k["target"], str(exc)) from None
         radii = [s.fit.control_radii(p["kappa"]) for s in self.skeletons]
         if p["paths"]:
             last = self.skeletons[-1]

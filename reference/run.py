@@ -141,13 +141,21 @@ class _Interrupt:
         return False
 
 
-def _write_checkpoint(out: Path, sim, loop: _Loop) -> None:
+def _write_checkpoint(out: Path, sim, loop: _Loop) -> bool:
+    """Write the checkpoint; False (and a warning) if the simulation cannot be pickled, so that a
+    checkpoint problem never stops a run that is going well."""
     import pickle
 
-    blob = pickle.dumps({"format": CHECKPOINT_FORMAT, "case_hash": sim.case.hash, "git_commit": git_commit(),
-                         "step": sim.n_steps, "time": sim.state.time, "sim": sim, "loop": loop},
-                        protocol=pickle.HIGHEST_PROTOCOL)
+    try:
+        blob = pickle.dumps({"format": CHECKPOINT_FORMAT, "case_hash": sim.case.hash, "git_commit": git_commit(),
+                             "step": sim.n_steps, "time": sim.state.time, "sim": sim, "loop": loop},
+                            protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, TypeError, AttributeError) as exc:
+        print(f"warning: {sim.case.name}: checkpoints disabled, the simulation cannot be pickled ({exc})",
+              file=sys.stderr)
+        return False
     atomic_write_bytes(out / CHECKPOINT, blob)
+    return True
 
 
 def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames: bool = True,
@@ -213,6 +221,7 @@ def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_step
     start = wallclock.perf_counter()
     cpu_start = wallclock.thread_time()
     last_wall_checkpoint = start
+    checkpoints_ok = True
     eps = 1e-12 * max(1.0, t_end)
     steps_here = 0
     try:
@@ -233,18 +242,22 @@ def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_step
                 now = wallclock.perf_counter()
                 due_sim = t_cfg["checkpoint_interval"] > 0 and t >= loop.next_checkpoint - eps and sim.n_steps > 0
                 due_wall = t_cfg["checkpoint_wall_interval"] > 0 and now - last_wall_checkpoint >= t_cfg["checkpoint_wall_interval"]
-                if due_sim or due_wall or interrupt.requested:
+                if interrupt.requested and not checkpoints_ok:
+                    raise RunInterrupted(f"interrupted at step {sim.n_steps}, t = {t:.6g} s; no checkpoint "
+                                         "(this simulation cannot be pickled)")
+                if (due_sim or due_wall or interrupt.requested) and checkpoints_ok:
                     if due_sim:
                         while loop.next_checkpoint <= t + eps:
                             loop.next_checkpoint += t_cfg["checkpoint_interval"]
                     loop.wall_before += now - start
                     loop.cpu_before += wallclock.thread_time() - cpu_start
                     start, cpu_start = now, wallclock.thread_time()
-                    _write_checkpoint(out, sim, loop)
+                    checkpoints_ok = _write_checkpoint(out, sim, loop)
                     last_wall_checkpoint = now
                     if interrupt.requested:
-                        raise RunInterrupted(f"interrupted at step {sim.n_steps}, t = {t:.6g} s; checkpoint written; "
-                                             f"resume with: skelsph run --resume {out}")
+                        done = f"checkpoint written; resume with: skelsph run --resume {out}" if checkpoints_ok \
+                            else "no checkpoint (this simulation cannot be pickled)"
+                        raise RunInterrupted(f"interrupted at step {sim.n_steps}, t = {t:.6g} s; {done}")
                 try:
                     dt = sim.step(t_end)
                 except NoTimeStepLimit as exc:

@@ -84,6 +84,40 @@ def block_points(block: dict, spacing: float, rng: np.random.Generator) -> np.nd
     return pts
 
 
+def block_velocity(block: dict, pts: np.ndarray) -> np.ndarray:
+    """Initial velocity of a block's particles: uniform, or the Taylor-Green vortex (2D; in 3D the
+    x-y field, uniform along z)."""
+    if block["velocity_field"] == "taylor_green":
+        U, k = block["field_amplitude"], 2.0 * np.pi / block["field_wavelength"]
+        v = np.zeros_like(pts)
+        v[:, 0] = -U * np.cos(k * pts[:, 0]) * np.sin(k * pts[:, 1])
+        v[:, 1] = U * np.sin(k * pts[:, 0]) * np.cos(k * pts[:, 1])
+        return v
+    return np.tile(block["velocity"], (len(pts), 1))
+
+
+def block_mass_factor(block: dict, pts: np.ndarray, rest_density: float, sound_speed: float) -> np.ndarray:
+    """m_i / m of a block's particles. ``pressure_field = "taylor_green"`` starts the vortex in balance:
+    the pressure p = -rho0 U^2 / 4 (cos(2 k x) + cos(2 k y)), k = 2 pi / L (Taylor & Green 1937), is put
+    into the summation density through the masses, rho = rho0 + p / c^2 (the linearised equation of
+    state: exact for the ideal gas, O(Ma^2) for Tait). Without it the vortex starts with uniform density
+    and sheds its pressure field as sound waves."""
+    if block["pressure_field"] == "taylor_green":
+        U, k = block["field_amplitude"], 2.0 * np.pi / block["field_wavelength"]
+        p = -0.25 * rest_density * U * U * (np.cos(2.0 * k * pts[:, 0]) + np.cos(2.0 * k * pts[:, 1]))
+        return 1.0 + p / (rest_density * sound_speed**2)
+    return np.ones(len(pts))
+
+
+def block_scalar(block: dict, pts: np.ndarray) -> np.ndarray:
+    """Initial passive scalar of a block's particles."""
+    if block["scalar_field"] == "gaussian":
+        c, w = np.asarray(block["scalar_center"]), block["scalar_width"]
+        r2 = sum((pts[:, k] - c[k]) ** 2 for k in range(pts.shape[1]))
+        return block["scalar_amplitude"] * np.exp(-r2 / (2.0 * w * w))
+    return np.zeros(len(pts))
+
+
 # Bytes per particle of a step, for the estimate made before anything is allocated: the state
 # (position, velocity and scratch vectors: 4 d + 6 floats) plus, per neighbour pair, indices (2 int64),
 # distance, kernel value, offset and kernel-gradient vectors (2 d floats) and two temporaries of the
@@ -131,22 +165,29 @@ def check_memory(case: Case) -> int:
     return n
 
 
-def build_state(case: Case, mass: float, control=None) -> ParticleState:
+def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0) -> ParticleState:
     dx = case["sph"]["spacing"]
     dim = case.dim
+    rho0 = case["fluid"]["rest_density"]
     rng = np.random.default_rng(case["case"]["seed"])
-    positions, velocities = [], []
+    positions, velocities, scalars, factors = [], [], [], []
     if case["fluid_from_control"] is not None:
         pts = fluid_from_control(case, control)
         positions.append(pts)
         velocities.append(np.zeros_like(pts))
+        scalars.append(np.zeros(len(pts)))
+        factors.append(np.ones(len(pts)))
     for block in case["fluid_blocks"]:
         pts = block_points(block, dx, rng)
         positions.append(pts)
-        velocities.append(np.tile(block["velocity"], (len(pts), 1)))
+        velocities.append(block_velocity(block, pts))
+        scalars.append(block_scalar(block, pts))
+        factors.append(block_mass_factor(block, pts, rho0, sound_speed))
     if case["fluid_points"]:
         positions.append(np.array([p["position"] for p in case["fluid_points"]], float))
         velocities.append(np.array([p["velocity"] for p in case["fluid_points"]], float))
+        scalars.append(np.zeros(len(case["fluid_points"])))
+        factors.append(np.ones(len(case["fluid_points"])))
     fluid = np.concatenate(positions) if positions else np.zeros((0, dim))
     vel = np.concatenate(velocities) if velocities else np.zeros((0, dim))
     if len(fluid) == 0:
@@ -163,11 +204,19 @@ def build_state(case: Case, mass: float, control=None) -> ParticleState:
     if b is not None and b["walls"]:
         layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
         walls = wall_particles(b["container_lower"], b["container_upper"], b["walls"], layers, dx)
+        wall_vel = np.zeros((len(walls), dim))
+        for side, v in b["wall_velocity"].items():  # moving walls: the particles beyond that face
+            k = "xyz".index(side[0])
+            beyond = walls[:, k] > b["container_upper"][k] if side[1] == "+" else walls[:, k] < b["container_lower"][k]
+            wall_vel[beyond] = v
         fluid = np.concatenate([fluid, walls])
-        vel = np.concatenate([vel, np.zeros((len(walls), dim))])
+        vel = np.concatenate([vel, wall_vel])
         kinds.append(np.full(len(walls), ParticleKind.WALL, dtype=np.int8))
     kind = np.concatenate(kinds)
-    return ParticleState(fluid, vel, np.full(len(fluid), mass), kind, time=case["time"]["start"])
+    n_rest = len(fluid) - sum(len(s) for s in scalars)
+    scalar = np.concatenate(scalars + [np.zeros(n_rest)])
+    masses = mass * np.concatenate(factors + [np.ones(n_rest)])
+    return ParticleState(fluid, vel, masses, kind, time=case["time"]["start"], scalar=scalar)
 
 
 class SimulationStats:
@@ -318,8 +367,8 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     control = next((e for e in effects if e.name == "skeletal_control"), None)
     if control is not None:
         _check_targets_in_domain(case, control)
-    state = build_state(case, mass, control)
-    state.density[:] = rho0  # initial density (the continuity form integrates it from here)
+    state = build_state(case, mass, control, sound_speed=float(eos.sound_speed))
+    state.density[:] = rho0 * state.mass / mass  # initial density (the continuity form integrates it from here)
     constraints = [DomainBox(dom["lower"], dom["upper"], dom["periodic"])]
     b = case["boundary"]
     if b is not None and b["collision"] and b["walls"]:

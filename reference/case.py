@@ -27,7 +27,7 @@ CASES_DIR = Path(__file__).parent / "cases"
 DATA_DIR = CASES_DIR / "data"
 
 SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
-INTEGRATORS = ("symplectic_euler", "leapfrog_kdk")
+INTEGRATORS = ("symplectic_euler", "leapfrog_kdk", "kinematic_rk4")
 
 SCHEMA: dict[str, dict[str, Param]] = {
     "case": {
@@ -78,6 +78,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "layers": Param("int", 0, doc="wall particle layers (0: ceil(support/spacing))", check=non_negative),
         "no_slip": Param("bool", True),
         "collision": Param("bool", False, doc="also stop fluid at the wall faces (constraints.WallCollision)"),
+        "wall_velocity": Param("table", {}, "m/s", "{side = [vx, vy(, vz)]}: walls that move (Couette)"),
     },
     "fluid_block": {
         "lower": Param("vector", unit="m"),
@@ -86,6 +87,19 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "shape": Param("str", "box", doc="box, or ellipsoid (inscribed in the box)", choices=("box", "ellipsoid")),
         "jitter": Param("float", 0.0, doc="uniform random displacement, in spacings (seeded by case.seed)",
                         check=lambda v: None if 0 <= v < 0.5 else "must be in [0, 0.5)"),
+        "velocity_field": Param("str", "uniform", doc="uniform (velocity), or taylor_green: u = -U cos(2 pi x / L) "
+                                "sin(2 pi y / L), v = U sin(2 pi x / L) cos(2 pi y / L)",
+                                choices=("uniform", "taylor_green")),
+        "field_amplitude": Param("float", 1.0, "m/s", "U of the velocity field", check=positive),
+        "field_wavelength": Param("float", 1.0, "m", "L of the velocity field", check=positive),
+        "pressure_field": Param("str", "none", doc="initial pressure carried by the particle masses: none, or "
+                                "taylor_green p = -rho0 U^2 / 4 (cos(4 pi x / L) + cos(4 pi y / L))",
+                                choices=("none", "taylor_green")),
+        "scalar_field": Param("str", "zero", doc="initial passive scalar: zero, or gaussian "
+                              "A exp(-|x - c|^2 / (2 w^2))", choices=("zero", "gaussian")),
+        "scalar_amplitude": Param("float", 1.0, doc="A"),
+        "scalar_center": Param("vector", None, "m", "c"),
+        "scalar_width": Param("float", 1.0, "m", "w", check=positive),
     },
     "fluid_point": {
         "position": Param("vector", unit="m", doc="one extra fluid particle"),
@@ -106,6 +120,7 @@ EOS_SCHEMA = {
         "type": Param("str"),
         "stiffness": Param("float", unit="m^2/s^2", doc="k in p = k(rho - rho0); c = sqrt(k)", check=positive),
         "clamp_negative": Param("bool", False),
+        "background_pressure": Param("float", 0.0, "Pa", "p_b added to p (confined flows)"),
     },
     "tait": {
         "type": Param("str"),
@@ -121,7 +136,7 @@ TOLERANCE_SCHEMA = {
 }
 
 TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "fluid_blocks", "fluid_points",
-             "fluid_from_control", "effects", "guard", "validation", "tiers")
+             "fluid_from_control", "effects", "guard", "validation", "convergence", "tiers")
 
 
 @dataclass
@@ -276,6 +291,8 @@ def resolve(raw: dict, file: str) -> dict:
     t = resolve_table(file, "time", raw["time"], SCHEMA["time"], dim)
     if t["end"] <= t["start"]:
         raise CaseError(file, "time.end", t["end"], f"end time must be after the start ({t['start']})")
+    if t["integrator"] == "kinematic_rk4" and t["step"] != "fixed":
+        raise CaseError(file, "time.step", t["step"], "the kinematic_rk4 integrator takes a fixed step (time.dt)")
     if t["step"] == "fixed" and t["dt"] <= 0:
         raise CaseError(file, "time.dt", t["dt"], "a fixed time step needs dt > 0")
     if t["observe_interval"] == 0.0:
@@ -309,6 +326,12 @@ def resolve(raw: dict, file: str) -> dict:
         for k in range(dim):
             if b["container_upper"][k] <= b["container_lower"][k]:
                 raise CaseError(file, "boundary.container_upper", b["container_upper"], "must exceed container_lower")
+        from .params import coerce
+
+        for side, vel in b["wall_velocity"].items():
+            if side not in b["walls"]:
+                raise CaseError(file, f"boundary.wall_velocity.{side}", vel, f"not a walled side (walls: {b['walls']})")
+            b["wall_velocity"][side] = coerce(file, f"boundary.wall_velocity.{side}", vel, Param("vector"), dim)
         out["boundary"] = b
     else:
         out["boundary"] = None
@@ -340,6 +363,8 @@ def resolve(raw: dict, file: str) -> dict:
         b = resolve_table(file, f"fluid_blocks[{n}]", block, SCHEMA["fluid_block"], dim)
         if b["velocity"] is None:
             b["velocity"] = [0.0] * dim
+        if b["scalar_field"] == "gaussian" and b["scalar_center"] is None:
+            raise CaseError(file, f"fluid_blocks[{n}].scalar_center", "<missing>", "a gaussian scalar needs its centre")
         for k in range(dim):
             if b["upper"][k] <= b["lower"][k]:
                 raise CaseError(file, f"fluid_blocks[{n}].upper", b["upper"], "each upper bound must exceed the lower bound")
@@ -382,4 +407,11 @@ def resolve(raw: dict, file: str) -> dict:
         out["validation"] = val
     else:
         out["validation"] = None
+    out["convergence"] = None
+    if "convergence" in raw:
+        if out["validation"] is None:
+            raise CaseError(file, "convergence", "<table>", "a convergence study needs a [validation] table")
+        from .convergence import resolve_convergence
+
+        out["convergence"] = resolve_convergence(file, raw["convergence"], VALIDATORS[out["validation"]["type"]].metrics)
     return out

@@ -1,4 +1,4 @@
-"""Command line: ``skelsph run | validate | cases | report``.
+"""Command line: ``skelsph run | validate | converge | cases | report``.
 
 Exit status: 0 passed, 1 a metric failed, 2 bad input (one line ``error: FILE: key 'K' = VALUE: reason``,
 no traceback, nothing written), 3 the run went wrong (the guard's one line naming step, time, quantity
@@ -129,6 +129,16 @@ def cmd_validate(args) -> int:
     return 0 if all(r["passed"] for r in results) else 1
 
 
+def cmd_converge(args) -> int:
+    from .convergence import print_convergence, run_convergence
+
+    out = Path(args.out or f"runs/converge-{Path(args.case).stem}")
+    summary = run_convergence(args.case, out, _overrides(args.set), jobs=args.jobs)
+    print_convergence(summary)
+    print(f"convergence written to {out / 'convergence.json'} and {summary['figure']}")
+    return 0 if summary["passed"] else 1
+
+
 def cmd_report(args) -> int:
     from .figures import validation_figures
 
@@ -171,6 +181,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-frames", action="store_true")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("converge", help="run a case's [convergence] study: errors and orders, SPH and py-pde")
+    p.add_argument("case")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--out", help="results directory (default runs/converge-CASE)")
+    p.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    p.set_defaults(func=cmd_converge)
 
     p = sub.add_parser("cases", help="list the cases")
     p.set_defaults(func=cmd_cases)

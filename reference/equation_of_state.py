@@ -5,7 +5,10 @@
 * ``tait`` — Monaghan 1994 / Becker & Teschner 2007: p = B((rho/rho0)^gamma - 1), B = rho0 c0^2 / gamma.
 
 Both offer ``clamp_negative``: negative pressures (rho < rho0, e.g. at a free surface) are set to 0,
-as SPlisHSPlasH's WCSPH does (equations.md A14). Units: rho kg/m^3, p Pa.
+as SPlisHSPlasH's WCSPH does (equations.md A14). ``ideal_gas`` also takes a ``background_pressure``
+p_b added to p (Morris et al. 1997; Adami et al. 2013): in a confined flow with no free surface
+(Taylor-Green) it keeps p > 0 where the flow's own pressure is negative, which removes the tensile
+instability (particle pairing) that otherwise dissipates the vortex. Units: rho kg/m^3, p Pa.
 """
 
 from __future__ import annotations
@@ -16,18 +19,20 @@ import numpy as np
 class IdealGasMueller2003:
     name = "ideal_gas"
 
-    def __init__(self, rest_density: float, stiffness: float, clamp_negative: bool = False):
+    def __init__(self, rest_density: float, stiffness: float, clamp_negative: bool = False,
+                 background_pressure: float = 0.0):
         self.rest_density = float(rest_density)
         self.stiffness = float(stiffness)  # k, m^2/s^2
         self.clamp_negative = bool(clamp_negative)
+        self.background_pressure = float(background_pressure)  # p_b, Pa
 
     def pressure(self, density: np.ndarray) -> np.ndarray:
-        p = self.stiffness * (density - self.rest_density)
+        p = self.stiffness * (density - self.rest_density) + self.background_pressure
         return np.maximum(p, 0.0) if self.clamp_negative else p
 
     def density(self, pressure: np.ndarray) -> np.ndarray:
         """Inverse EOS rho(p), used for wall particles (Adami 2012 eq. 28)."""
-        return self.rest_density + pressure / self.stiffness
+        return self.rest_density + (pressure - self.background_pressure) / self.stiffness
 
     @property
     def sound_speed(self) -> float:

@@ -54,9 +54,26 @@ def step_symplectic_euler(sim, t_limit: float) -> float:
         # d rho/dt with the new velocities v^{n+1} on the pairs of x^n: the symplectic partner of the
         # kick (with v^n it would be forward Euler on the acoustic oscillator, which is unstable)
         state.density[f] += dt * ctx.density_rate[f]
+    _scalar(sim, ctx, dt)  # from x^n, before the drift
     state.position += dt * state.velocity  # walls move with their prescribed velocity
+    _shift(sim, ctx, state.velocity)
     state.time += dt
     return dt
+
+
+def _scalar(sim, ctx, dt) -> None:
+    """Passive scalar (forward Euler from this step's pairs): effects with ``scalar_rate`` change it."""
+    for effect in sim.effects:
+        if hasattr(effect, "scalar_rate"):
+            sim.state.scalar += dt * effect.scalar_rate(ctx)
+
+
+def _shift(sim, ctx, velocity: np.ndarray) -> None:
+    """Effects that move particles after the drift (particle shifting) do it here, from this step's pairs;
+    they may correct ``velocity`` (the integrator's current one) to the shifted positions."""
+    for effect in sim.effects:
+        if hasattr(effect, "shift"):
+            sim.state.position += effect.shift(ctx, velocity)
 
 
 def step_leapfrog_kdk(sim, t_limit: float) -> float:
@@ -72,7 +89,9 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     f = state.fluid
     v_half = state.velocity.copy()
     v_half[f] += 0.5 * dt * a0[f]
+    _scalar(sim, ctx0, dt)
     state.position += dt * v_half
+    _shift(sim, ctx0, v_half)
     state.time += dt
     state.velocity = v_half.copy()
     state.velocity[f] += 0.5 * dt * a0[f]  # predictor v* for velocity-dependent forces
@@ -91,4 +110,27 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     return dt
 
 
-INTEGRATORS = {"symplectic_euler": step_symplectic_euler, "leapfrog_kdk": step_leapfrog_kdk}
+def step_kinematic_rk4(sim, t_limit: float) -> float:
+    """Particles carried by a prescribed velocity field (the prescribed_flow effect): classical RK4 on
+    dx/dt = u(x, t), then v = u(x^{n+1}, t^{n+1}). Fixed dt. No force is evaluated; the scalar is carried."""
+    state = sim.state
+    flow = next((e for e in sim.effects if hasattr(e, "velocity")), None)
+    if flow is None:
+        raise ValueError("kinematic_rk4 needs a prescribed_flow effect")
+    dt = sim.time_settings["dt"]
+    sim.stats.limit, sim.stats.dt_chosen = "fixed", dt
+    dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
+    f = state.fluid
+    x, t = state.position[f], state.time
+    k1 = flow.velocity(x, t)
+    k2 = flow.velocity(x + 0.5 * dt * k1, t + 0.5 * dt)
+    k3 = flow.velocity(x + 0.5 * dt * k2, t + 0.5 * dt)
+    k4 = flow.velocity(x + dt * k3, t + dt)
+    state.position[f] = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    state.time += dt
+    state.velocity[f] = flow.velocity(state.position[f], state.time)
+    return dt
+
+
+INTEGRATORS = {"symplectic_euler": step_symplectic_euler, "leapfrog_kdk": step_leapfrog_kdk,
+               "kinematic_rk4": step_kinematic_rk4}

@@ -28,7 +28,7 @@ def write_json(path: Path, obj) -> None:
 
 
 def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
@@ -42,13 +42,14 @@ def points3(position: np.ndarray) -> np.ndarray:
 
 
 def write_frame(path: Path, state) -> None:
-    """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, kind, mass."""
+    """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, scalar, kind, mass."""
     import pyvista as pv
 
     cloud = pv.PolyData(points3(state.position))
     cloud.point_data["velocity"] = points3(state.velocity)
     cloud.point_data["density"] = state.density
     cloud.point_data["pressure"] = state.pressure
+    cloud.point_data["scalar"] = state.scalar
     cloud.point_data["kind"] = state.kind.astype(np.int32)
     cloud.point_data["mass"] = state.mass
     tmp = Path(path).with_name(f".tmp_{Path(path).name}")
@@ -66,10 +67,11 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
 
 
 def write_state(path: Path, state) -> None:
-    """Final state: arrays position, velocity, density, pressure, mass, kind and scalar time."""
+    """Final state: arrays position, velocity, density, pressure, mass, kind, scalar and the time."""
     tmp = Path(path).with_name(f".tmp_{Path(path).stem}.npz")
     np.savez(tmp, position=state.position, velocity=state.velocity, density=state.density,
-             pressure=state.pressure, mass=state.mass, kind=state.kind, time=np.float64(state.time))
+             pressure=state.pressure, mass=state.mass, kind=state.kind, scalar=state.scalar,
+             time=np.float64(state.time))
     os.replace(tmp, path)
 
 
@@ -77,7 +79,9 @@ def load_state(path: Path):
     from .state import ParticleState
 
     z = np.load(path)
-    return ParticleState(z["position"], z["velocity"], z["mass"], z["kind"], float(z["time"]), z["density"], z["pressure"])
+    scalar = z["scalar"] if "scalar" in z.files else None
+    return ParticleState(z["position"], z["velocity"], z["mass"], z["kind"], float(z["time"]), z["density"], z["pressure"],
+                         scalar)
 
 
 def git_commit() -> str:

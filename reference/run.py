@@ -53,6 +53,7 @@ def evaluate_metrics(case: Case, values: dict[str, float]) -> tuple[dict, bool]:
     tolerances = case["validation"]["tolerances"] if case["validation"] else {}
     metrics, passed = {}, True
     for name, value in values.items():
+        value = None if value is None else float(value)
         tol = tolerances.get(name)
         ok = None
         if tol is not None:
@@ -62,7 +63,7 @@ def evaluate_metrics(case: Case, values: dict[str, float]) -> tuple[dict, bool]:
             if ok and tol["min"] is not None:
                 ok = value >= tol["min"]
             passed = passed and ok
-        metrics[name] = {"value": value, "tolerance": tol, "passed": ok}
+        metrics[name] = {"value": value, "tolerance": tol, "passed": None if ok is None else bool(ok)}
     for name in tolerances:
         if name not in values:
             metrics[name] = {"value": None, "tolerance": tolerances[name], "passed": False}
@@ -309,6 +310,7 @@ def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_step
         "wall_contacts": sim.n_wall_contacts,
         "metrics": metrics,
         "passed": passed,
+        "validator_info": getattr(sim.validator, "extra", None),
         "effects_info": {e.name: e.info(float(sim.state.mass[sim.state.fluid].mean()))
                          for e in sim.effects if hasattr(e, "info")},
         "versions": library_versions(),

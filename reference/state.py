@@ -34,6 +34,8 @@ class ParticleState:
     time : float, s
     density : (n,) float64 array, kg/m^3, last computed density (diagnostic, written to output)
     pressure : (n,) float64 array, Pa, last computed pressure (diagnostic, written to output)
+    scalar : (n,) float64 array, a passive scalar carried by the particles (temperature, smoke
+        concentration; its unit is the case's), changed only by effects with a ``scalar_rate``
     """
 
     position: np.ndarray
@@ -43,6 +45,7 @@ class ParticleState:
     time: float = 0.0
     density: np.ndarray = field(default=None)  # type: ignore[assignment]
     pressure: np.ndarray = field(default=None)  # type: ignore[assignment]
+    scalar: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         self.position = np.ascontiguousarray(self.position, dtype=np.float64)
@@ -62,6 +65,8 @@ class ParticleState:
             self.density = np.zeros(n)
         if self.pressure is None:
             self.pressure = np.zeros(n)
+        if self.scalar is None:
+            self.scalar = np.zeros(n)
 
     @property
     def n(self) -> int:
@@ -83,5 +88,5 @@ class ParticleState:
     def copy(self) -> "ParticleState":
         return ParticleState(
             self.position.copy(), self.velocity.copy(), self.mass.copy(), self.kind.copy(),
-            float(self.time), self.density.copy(), self.pressure.copy(),
+            float(self.time), self.density.copy(), self.pressure.copy(), self.scalar.copy(),
         )

@@ -462,7 +462,333 @@ class DropletOscillation(Stability):
         return out
 
 
+TIME_LABELS = ("early", "mid", "steady")
+
+
+class ChannelFlowSeries(Validator):
+    """Transient plane Poiseuille or Couette flow (Morris, Fox & Zhu 1997) against the series solution,
+    with py-pde's grid solution of du/dt = nu d^2u/dy^2 + F beside it (reference.eulerian).
+
+    The SPH profile is the mean u_x of each particle row (bins of one spacing across the channel), compared
+    with the series at the observation's own time; u_ref = F L^2 / (8 nu) (Poiseuille) or V0 (Couette).
+    At the ``times`` (nu t / L^2 = 0.0225, 0.1125, >= 1: labels early, mid, steady):
+      rms_error_<label>, max_error_<label>            SPH: RMS and max |u - u_series| / u_ref
+      grid_rms_error_<label>, grid_max_error_<label>  py-pde on the finest of ``grid_cells``
+      grid_order                                      observed order of py-pde's steady RMS error over grid_cells
+      grid_wall_seconds                               py-pde solve time on the finest grid (numba
+                                                      compilation apart: compile_seconds in the grid table)
+    """
+
+    name = "channel_flow_series"
+    parameters = {
+        "flow": Param("str", doc="poiseuille or couette", choices=("poiseuille", "couette")),
+        "channel_width": Param("float", unit="m", doc="L: walls at y = lower, lower + L", check=positive),
+        "wall_y": Param("float", 0.0, "m", "y of the lower wall"),
+        "kinematic_viscosity": Param("float", unit="m^2/s", check=positive),
+        "body_force": Param("float", 0.0, "m/s^2", "F along x (Poiseuille)"),
+        "wall_speed": Param("float", 0.0, "m/s", "V0 of the upper wall (Couette)"),
+        "times": Param("floats", doc="three comparison times (s): early, mid, steady"),
+        "grid_cells": Param("floats", [16.0, 32.0, 64.0], doc="py-pde grid sizes across the channel"),
+    }
+    metrics = tuple(f"{p}_{label}" for p in ("rms_error", "max_error", "grid_rms_error", "grid_max_error")
+                    for label in TIME_LABELS) + ("grid_order", "grid_wall_seconds", "wall_crossings")
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        if len(params["times"]) != 3:
+            raise CaseError(case.file, "validation.times", params["times"], "give three times: early, mid, steady")
+
+    @property
+    def u_ref(self) -> float:
+        p = self.params
+        if p["flow"] == "poiseuille":
+            return p["body_force"] * p["channel_width"] ** 2 / (8.0 * p["kinematic_viscosity"])
+        return p["wall_speed"]
+
+    def exact(self, y, t):
+        p = self.params
+        y = np.asarray(y) - p["wall_y"]
+        if p["flow"] == "poiseuille":
+            return analytic.poiseuille_series(y, t, p["channel_width"], p["kinematic_viscosity"], p["body_force"])
+        return analytic.couette_series(y, t, p["channel_width"], p["kinematic_viscosity"], p["wall_speed"])
+
+    def profile(self, state, spacing):
+        f = state.fluid
+        y, u = state.position[f, 1], state.velocity[f, 0]
+        rows = np.floor((y - self.params["wall_y"]) / spacing).astype(int)
+        order = np.unique(rows)
+        ym = np.array([y[rows == r].mean() for r in order])
+        um = np.array([u[rows == r].mean() for r in order])
+        return ym, um
+
+    def observe(self, sim):
+        y, u = self.profile(sim.state, sim.spacing)
+        return {"t": sim.state.time, "y": y.tolist(), "u": u.tolist()}
+
+    def errors(self, y, u, t):
+        e = np.abs(np.asarray(u) - self.exact(y, t)) / self.u_ref
+        return float(np.sqrt(np.mean(e**2))), float(e.max())
+
+    def evaluate(self, sim, history):
+        from . import eulerian
+
+        p = self.params
+        out = {}
+        t_obs = np.array([h["t"] for h in history])
+        for label, target in zip(TIME_LABELS, p["times"]):
+            k = int(np.argmin(np.abs(t_obs - target)))
+            h = history[k]
+            out[f"rms_error_{label}"], out[f"max_error_{label}"] = self.errors(h["y"], h["u"], h["t"])
+        steady_rms, table = [], []
+        cells = [int(c) for c in p["grid_cells"]]
+        for n in cells:
+            y, fields, seconds = eulerian.channel_flow(p["flow"], p["channel_width"], p["kinematic_viscosity"],
+                                                       p["body_force"], p["wall_speed"], p["times"], n)
+            errs = [self.errors(y + p["wall_y"], u, t) for t, u in fields]
+            steady_rms.append(errs[-1][0])
+            table.append({"cells": n, "wall_seconds": seconds, "compile_seconds": eulerian.compile_seconds.get(n),
+                          "times": [t for t, _ in fields],
+                          "errors": {**{f"rms_error_{lab}": e[0] for lab, e in zip(TIME_LABELS, errs)},
+                                     **{f"max_error_{lab}": e[1] for lab, e in zip(TIME_LABELS, errs)}}})
+        for label, (rms, mx) in zip(TIME_LABELS, errs):  # the finest grid (the last one solved)
+            out[f"grid_rms_error_{label}"], out[f"grid_max_error_{label}"] = rms, mx
+        out["grid_order"] = eulerian.observed_order(cells, steady_rms)
+        out["wall_crossings"] = float(sim.n_wall_crossings)
+        out["grid_wall_seconds"] = seconds
+        self.extra = {"grid": table, "grid_y": (y + p["wall_y"]).tolist(),
+                      "grid_profiles": [(t, u.tolist()) for t, u in fields]}
+        return out
+
+
+class TaylorGreenDecay(Validator):
+    """2D Taylor-Green vortex on the periodic square: |u|_max(t) = U e^{bt}, mean kinetic energy per unit
+    mass E(t) = (U^2 / 4) e^{2bt}, b = -8 pi^2 nu / L^2 (U = 1, L = 1, Re = U L / nu). The exact decay is
+    read from the case's data file (t, umax_over_U, Ekin_mean).
+
+    Metrics: umax_rel_error (|u|_max / U against the data at ``check_time``), energy_rel_error (E at
+    check_time), decay_rate_rel_error (least-squares slope of log E over [fit_start, check_time] against
+    2b), umax_rel_error_max (the worst over all observations up to check_time), umode_rel_error (the
+    least-squares amplitude of the Taylor-Green mode fitted to all particle velocities, against the exact
+    U e^{bt}: the vortex without its noise) and noise_over_umode (the mass-weighted RMS of what the mode
+    leaves, over its amplitude)."""
+
+    name = "taylor_green_decay"
+    parameters = {
+        "data": Param("str", doc="CSV of the exact decay (t, umax_over_U, Ekin_mean)"),
+        "amplitude": Param("float", 1.0, "m/s", "U", check=positive),
+        "check_time": Param("float", 2.0, "s", check=positive),
+        "fit_start": Param("float", 0.25, "s", check=non_negative),
+        "wavelength": Param("float", 1.0, "m", "L of the vortex", check=positive),
+    }
+    metrics = ("umax_rel_error", "energy_rel_error", "decay_rate_rel_error", "umax_rel_error_max", "exact_decay_rate",
+               "decay_rate", "umode_rel_error", "noise_over_umode")
+
+    def __init__(self, params, case):
+        super().__init__(params, case)
+        self.data, self.header = load_data(params["data"], case.file, "validation.data")
+
+    def observe(self, sim):
+        st = sim.state
+        f = st.fluid
+        v = st.velocity[f]
+        speed2 = v[:, 0] ** 2 + v[:, 1] ** 2
+        m = st.mass[f]
+        k = 2.0 * np.pi / self.params["wavelength"]
+        x = st.position[f]
+        shape = np.stack([-np.cos(k * x[:, 0]) * np.sin(k * x[:, 1]), np.sin(k * x[:, 0]) * np.cos(k * x[:, 1])], 1)
+        mode = float(np.sum(m[:, None] * v * shape) / np.sum(m[:, None] * shape * shape))  # least-squares U(t)
+        noise = float(np.sqrt(np.sum(m * ((v - mode * shape) ** 2).sum(1)) / m.sum()))
+        return {"t": st.time, "umax": float(np.sqrt(speed2.max())), "energy": float(0.5 * np.sum(m * speed2) / m.sum()),
+                "umode": mode, "noise": noise}
+
+    def evaluate(self, sim, history):
+        p = self.params
+        U = p["amplitude"]
+        t = np.array([h["t"] for h in history])
+        umax = np.array([h["umax"] for h in history]) / U
+        energy = np.array([h["energy"] for h in history]) / U**2
+        td, ud, ed = self.data[:, 0], self.data[:, 1], self.data[:, 2]
+        rate_exact = float(np.polyfit(td[td > 0], np.log(ed[td > 0]), 1)[0])  # 2b from the data
+        k = int(np.argmin(np.abs(t - p["check_time"])))
+        u_ex = float(np.exp(np.interp(t[k], td, np.log(ud))))
+        e_ex = float(np.exp(np.interp(t[k], td, np.log(ed))))
+        fit = (t >= p["fit_start"]) & (t <= p["check_time"] + 1e-9)
+        rate = float(np.polyfit(t[fit], np.log(energy[fit]), 1)[0])
+        upto = t <= p["check_time"] + 1e-9
+        u_all = np.exp(np.interp(t[upto], td, np.log(ud)))
+        return {"umax_rel_error": abs(umax[k] - u_ex) / u_ex, "energy_rel_error": abs(energy[k] - e_ex) / e_ex,
+                "decay_rate_rel_error": abs(rate - rate_exact) / abs(rate_exact), "decay_rate": rate,
+                "exact_decay_rate": rate_exact, "umax_rel_error_max": float(np.max(np.abs(umax[upto] - u_all) / u_all)),
+                "umode_rel_error": abs(history[k]["umode"] / U - u_ex) / u_ex,
+                "noise_over_umode": history[k]["noise"] / abs(history[k]["umode"])}
+
+
+class DiffusionGaussian(Validator):
+    """A Gaussian blob of a passive scalar diffusing on the periodic square (static particles):
+    T(x, t) = A (w0^2 / w(t)^2)^(d/2) exp(-|x - c|^2 / (2 w(t)^2)),  w(t)^2 = w0^2 + 2 D t
+    (the free-space solution; the periodic images are below 1e-30 for the declared sizes). py-pde's
+    DiffusionPDE on the same square at ``grid_cells`` beside it (reference.eulerian).
+
+    Metrics: l2_error (relative L2 over the particles at the end), peak_rel_error, scalar_total_change
+    (|sum V T - sum V T(0)| / sum V T(0)), grid_l2_error (the finest grid), grid_order, grid_wall_seconds."""
+
+    name = "diffusion_gaussian"
+    parameters = {
+        "diffusivity": Param("float", unit="m^2/s", check=positive),
+        "amplitude": Param("float", 1.0),
+        "center": Param("vector", unit="m"),
+        "width": Param("float", unit="m", doc="w0", check=positive),
+        "length": Param("float", unit="m", doc="side of the periodic square (from the domain lower corner 0)", check=positive),
+        "grid_cells": Param("floats", [32.0, 64.0, 128.0]),
+    }
+    metrics = ("l2_error", "peak_rel_error", "scalar_total_change", "grid_l2_error", "grid_order", "grid_wall_seconds")
+
+    def exact(self, x, t):
+        p = self.params
+        d = x.shape[1] if x.ndim == 2 else 2
+        w2 = p["width"] ** 2 + 2.0 * p["diffusivity"] * t
+        c = np.asarray(p["center"])
+        r2 = sum((x[..., k] - c[k]) ** 2 for k in range(len(c)))
+        return p["amplitude"] * (p["width"] ** 2 / w2) ** (len(c) / 2.0) * np.exp(-r2 / (2.0 * w2))
+
+    def observe(self, sim):
+        st = sim.state
+        f = st.fluid
+        volume = st.mass[f] / (st.density[f] if np.all(st.density[f] > 0) else self.case["fluid"]["rest_density"])
+        if not hasattr(self, "total0"):
+            self.total0 = float(np.sum(volume * st.scalar[f]))
+        return {"t": st.time, "total": float(np.sum(volume * st.scalar[f])), "peak": float(st.scalar[f].max())}
+
+    def evaluate(self, sim, history):
+        from . import eulerian
+
+        p = self.params
+        st = sim.state
+        f = st.fluid
+        t = st.time
+        ex = self.exact(st.position[f], t)
+        out = {"l2_error": float(np.sqrt(np.sum((st.scalar[f] - ex) ** 2) / np.sum(ex**2))),
+               "peak_rel_error": abs(float(st.scalar[f].max()) - float(ex.max())) / float(ex.max()),
+               "scalar_total_change": max(abs(h["total"] - self.total0) for h in history) / abs(self.total0)}
+        errors, cells, table = [], [int(c) for c in p["grid_cells"]], []
+        for n in cells:
+            x, y, fields, seconds = eulerian.diffusion(p["diffusivity"], p["length"],
+                                                      lambda x, y: self.exact(np.stack([x, y], -1), 0.0), [t], n)
+            tg, T = fields[-1]
+            e = self.exact(np.stack([x, y], -1), tg)
+            errors.append(float(np.sqrt(np.sum((T - e) ** 2) / np.sum(e**2))))
+            table.append({"cells": n, "t": tg, "wall_seconds": seconds, "compile_seconds": eulerian.compile_seconds.get(n * n),
+                          "errors": {"l2_error": errors[-1], "peak_rel_error": abs(float(T.max()) - float(e.max())) / float(e.max())}})
+        out["grid_l2_error"], out["grid_order"], out["grid_wall_seconds"] = errors[-1], eulerian.observed_order(cells, errors), seconds
+        mid = np.abs(x[:, 0] - p["center"][0]).argmin()  # the grid column through the centre, for the figure
+        self.extra = {"grid": table, "grid_y": y[mid].tolist(), "grid_profile": T[mid].tolist()}
+        return out
+
+
+class AdvectionTransport(Validator):
+    """A blob of smoke density carried by a prescribed divergence-free flow for a full period T, after
+    which the exact field equals the initial one; at T/2 the exact field is the initial one traced back
+    along the flow (eulerian.transported_exact: for the reversing vortex, the thin filament). The SPH
+    side: particles carry the density (state.scalar) along RK4 trajectories; their volumes are constant,
+    so mass (sum V c) and peak are conserved exactly. The grid side: py-pde's dc/dt = -div(u c) at each of
+    ``grid_cells`` (central differences and Runge-Kutta steps; reference.eulerian).
+
+    Metrics (SPH, at T): mass_change, peak_loss (the largest 1 - max c / max c(0) observed), l2_error (particles, against the
+    exact field at their positions), sph_grid_l2_error (the particles' field on the finest grid by
+    Shepard interpolation, against the exact field: what a reader of the SPH field on a grid sees).
+    Grid (finest): grid_mass_change, grid_peak_loss, grid_l2_error at T, and grid_peak_loss_mid,
+    grid_l2_error_mid at T/2; grid_wall_seconds. Every grid size in validator_info.
+
+    A central-difference scheme adds no numerical diffusion, only dispersion; and for the reversing
+    vortex (u(T - t) = -u(t)) its errors of the first half are undone in the second, so the mid-time
+    numbers are the ones that show what the grid loses on the filament."""
+
+    name = "advection_transport"
+    parameters = {
+        "amplitude": Param("float", 1.0),
+        "center": Param("vector", unit="m"),
+        "width": Param("float", unit="m", check=positive),
+        "length": Param("float", 1.0, "m", "side of the periodic square", check=positive),
+        "grid_cells": Param("floats", [32.0, 64.0, 128.0]),
+    }
+    metrics = ("mass_change", "peak_loss", "l2_error", "sph_grid_l2_error", "grid_mass_change", "grid_peak_loss",
+               "grid_l2_error", "grid_peak_loss_mid", "grid_l2_error_mid", "grid_wall_seconds")
+
+    def initial(self, x, y):
+        p = self.params
+        c = p["center"]
+        return p["amplitude"] * np.exp(-((x - c[0]) ** 2 + (y - c[1]) ** 2) / (2.0 * p["width"] ** 2))
+
+    def observe(self, sim):
+        st = sim.state
+        f = st.fluid
+        if not hasattr(self, "mass0"):
+            self.volume = st.mass[f] / self.case["fluid"]["rest_density"]
+            self.mass0 = float(np.sum(self.volume * st.scalar[f]))
+            self.peak0 = float(st.scalar[f].max())
+        return {"t": st.time, "mass": float(np.sum(self.volume * st.scalar[f])), "peak": float(st.scalar[f].max())}
+
+    @staticmethod
+    def _errors(field, c0, exact):
+        return {"mass_change": float(abs(field.sum() - c0.sum()) / c0.sum()),
+                "peak_loss": float(1.0 - field.max() / exact.max()),
+                "l2_error": float(np.sqrt(np.sum((field - exact) ** 2) / np.sum(exact**2)))}
+
+    def evaluate(self, sim, history):
+        from scipy.spatial import cKDTree
+
+        from . import eulerian
+        from .smoothing_kernels import make_kernel
+
+        p = self.params
+        st = sim.state
+        f = st.fluid
+        x = st.position[f]
+        c = st.scalar[f]
+        exact = self.initial(x[:, 0], x[:, 1])
+        out = {"mass_change": abs(float(np.sum(self.volume * c)) - self.mass0) / self.mass0,
+               "peak_loss": max(1.0 - float(c.max()) / self.peak0, max(1.0 - h["peak"] / self.peak0 for h in history)),
+               "l2_error": float(np.sqrt(np.sum((c - exact) ** 2) / np.sum(exact**2)))}
+        flow = next(e for e in sim.effects if hasattr(e, "expressions"))
+        ux, uy = flow.expressions()
+        L, T = p["length"], st.time
+        table = []
+        for n in [int(v) for v in p["grid_cells"]]:
+            gx, gy, fields, seconds = eulerian.advection(ux, uy, L, self.initial, [0.5 * T, T], n,
+                                                         u_max=flow.speed_bound(L))
+            c0 = self.initial(gx, gy)
+            (t_mid, mid), (t_end, field) = fields[0], fields[-1]
+            exact_mid = eulerian.transported_exact(flow.velocity, self.initial, gx, gy, t_mid, sim.time_settings["dt"])
+            exact_end = eulerian.transported_exact(flow.velocity, self.initial, gx, gy, t_end, sim.time_settings["dt"])
+            table.append({"cells": n, "t": t_end, "t_mid": t_mid, "wall_seconds": seconds,
+                          "compile_seconds": eulerian.compile_seconds.get(n * n),
+                          "errors": self._errors(field, c0, exact_end),
+                          "errors_mid": self._errors(mid, c0, exact_mid)})
+        finest = table[-1]
+        out.update({"grid_mass_change": finest["errors"]["mass_change"], "grid_peak_loss": finest["errors"]["peak_loss"],
+                    "grid_l2_error": finest["errors"]["l2_error"], "grid_peak_loss_mid": finest["errors_mid"]["peak_loss"],
+                    "grid_l2_error_mid": finest["errors_mid"]["l2_error"], "grid_wall_seconds": finest["wall_seconds"]})
+        # the particles' field on the finest grid (Shepard: sum V c W / sum V W), periodic
+        kernel = make_kernel("wendland_c2", sim.settings.support_radius, 2)
+        pts = np.stack([gx.ravel(), gy.ravel()], 1)
+        tree = cKDTree(np.mod(x, L), boxsize=L)
+        dist, idx = tree.query(pts, k=64, distance_upper_bound=kernel.support_radius)
+        ok = np.isfinite(dist)
+        w = np.where(ok, kernel.value(np.where(ok, dist, 0.0)), 0.0)
+        idx = np.where(ok, idx, 0)
+        num = (w * (self.volume[idx] * c[idx])).sum(1)
+        den = (w * self.volume[idx]).sum(1)
+        sph_grid = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+        ex = exact_end.ravel()
+        out["sph_grid_l2_error"] = float(np.sqrt(np.sum((sph_grid - ex) ** 2) / np.sum(ex**2)))
+        self.extra = {"grid": table, "grid_field": np.round(field, 5).tolist(),  # for the figure
+                      "grid_field_mid": np.round(mid, 5).tolist(), "exact_field_mid": np.round(exact_mid, 5).tolist(),
+                      "sph_grid_field": np.round(sph_grid.reshape(gx.shape), 5).tolist()}
+        return out
+
+
 VALIDATORS: dict[str, type[Validator]] = {
     v.name: v for v in (FreeFallExact, HydrostaticExact, DamBreakMartinMoyce, ShapeMatch, Stability,
-                        DropletOscillation)
+                        DropletOscillation, ChannelFlowSeries, TaylorGreenDecay,
+                        DiffusionGaussian, AdvectionTransport)
 }

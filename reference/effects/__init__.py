@@ -4,6 +4,9 @@
 from .artificial_viscosity_monaghan1992 import ArtificialViscosityMonaghan1992
 from .base import Effect
 from .gravity import Gravity
+from .heat_conduction_cleary1999 import HeatConductionCleary1999
+from .particle_shifting_sun2017 import ParticleShiftingSun2017
+from .prescribed_flow import PrescribedFlow
 from .pressure_monaghan1992 import PressureMonaghan1992
 from .pressure_mueller2003 import PressureMueller2003
 from .skeletal_control import SkeletalControl
@@ -24,6 +27,9 @@ EFFECTS: dict[str, type[Effect]] = {
         SurfaceTensionMueller2003,
         VelocityDamping,
         SkeletalControl,
+        ParticleShiftingSun2017,
+        HeatConductionCleary1999,
+        PrescribedFlow,
     )
 }
 

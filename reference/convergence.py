@@ -1,0 +1,131 @@
+"""Convergence studies: one case run at several particle spacings, beside its grid (py-pde) solutions.
+
+A case with a ``[convergence]`` table names the spacings (m) and the error metrics of its validator to
+follow. ``run_convergence`` runs the case once per spacing (frames off), reads each run's metrics and
+wall time, and computes the observed order p of each metric from the least-squares slope of
+log(error) against log(N), N = ``length`` / spacing (particles per length; ``eulerian.observed_order``).
+The grid side comes from the validator's ``grid`` table (py-pde at several cell counts, written into
+every run's metrics.json as ``validator_info``), so both methods' errors, orders and wall times sit in
+one convergence.json, and ``figures.convergence_figure`` draws error against resolution and against
+wall time for both.
+
+``[convergence.tolerances]`` may bound the orders: ``<metric>_order = { min = 0.8 }``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from .params import CaseError, Param, positive
+
+CONVERGENCE_SCHEMA = {
+    "spacings": Param("floats", doc="particle spacings (m) of the study, coarse to fine"),
+    "length": Param("float", unit="m", doc="the length N = length / spacing is measured in", check=positive),
+    "metrics": Param("strs", doc="validator error metrics whose observed order is reported"),
+    "tolerances": Param("table", {}, doc="{<metric>_order = {min = p}}"),
+}
+
+
+def resolve_convergence(file: str, raw: dict, validator_metrics: tuple[str, ...]) -> dict:
+    """Check a case's [convergence] table (called by case.resolve)."""
+    from .case import TOLERANCE_SCHEMA
+    from .params import resolve_table
+
+    conv = resolve_table(file, "convergence", raw, CONVERGENCE_SCHEMA, None)
+    if len(conv["spacings"]) < 2:
+        raise CaseError(file, "convergence.spacings", conv["spacings"], "give at least two spacings")
+    if any(not (s > 0 and math.isfinite(s)) for s in conv["spacings"]):
+        raise CaseError(file, "convergence.spacings", conv["spacings"], "spacings must be positive and finite")
+    for m in conv["metrics"]:
+        if m not in validator_metrics:
+            raise CaseError(file, "convergence.metrics", m, f"the validator has no such metric (known: {', '.join(validator_metrics)})")
+    tols = {}
+    for name, tol in conv["tolerances"].items():
+        if not name.endswith("_order") or name[: -len("_order")] not in conv["metrics"]:
+            raise CaseError(file, f"convergence.tolerances.{name}", tol, "expected <metric>_order for a metric in convergence.metrics")
+        tols[name] = resolve_table(file, f"convergence.tolerances.{name}", tol, TOLERANCE_SCHEMA, None)
+    conv["tolerances"] = tols
+    return conv
+
+
+def _run_one(name: str, spacing: float, overrides: dict, out: Path) -> dict:
+    from .case import load_case
+    from .run import run_case
+
+    case = load_case(name, tier=None, overrides={**overrides, "sph.spacing": spacing})
+    return run_case(case, out, frames=False, progress=False)
+
+
+def run_convergence(name: str, out: str | Path, overrides: dict | None = None, jobs: int | None = None) -> dict:
+    """Run the study of case ``name`` into ``out`` and write convergence.json and convergence.png."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from . import eulerian
+    from .case import load_case
+    from .output import write_json
+
+    overrides = dict(overrides or {})
+    base = load_case(name, tier=None, overrides=overrides)  # refuses bad input before anything runs
+    conv = base["convergence"]
+    if conv is None:
+        raise CaseError(base.file, "convergence", "<missing>", "this case declares no [convergence] study")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    spacings = list(conv["spacings"])
+    for s in spacings:  # each spacing must load (memory estimate, domain) before any run starts
+        load_case(name, tier=None, overrides={**overrides, "sph.spacing": s})
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(spacings)))
+    print(f"convergence of {base.name}: {len(spacings)} spacings on {jobs} process(es)", file=sys.stderr)
+    dirs = [out / f"N{conv['length'] / s:.4g}" for s in spacings]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(_run_one, name, s, overrides, d) for s, d in zip(spacings[::-1], dirs[::-1])]
+        results = [f.result() for f in futures][::-1]  # the finest first, so the pool finishes together
+    sizes = [conv["length"] / s for s in spacings]
+    sph = []
+    for s, n, d, r in zip(spacings, sizes, dirs, results):
+        sph.append({"spacing": s, "N": n, "run_dir": d.name, "wall_seconds": r["wall_seconds"],
+                    "n_fluid": r["n_fluid"], "passed": r["passed"],
+                    "errors": {m: r["metrics"][m]["value"] for m in conv["metrics"]}})
+    grid = (results[-1].get("validator_info") or {}).get("grid", [])
+    orders = {}
+    for m in conv["metrics"]:
+        sph_order = eulerian.observed_order(sizes, [row["errors"][m] for row in sph])
+        gm = [row for row in grid if m in row.get("errors", {})]
+        grid_order = eulerian.observed_order([g["cells"] for g in gm], [g["errors"][m] for g in gm]) if gm else None
+        orders[m] = {"sph": sph_order, "grid": grid_order}
+    checks = {}
+    for key, tol in conv["tolerances"].items():
+        value = orders[key[: -len("_order")]]["sph"]
+        ok = math.isfinite(value) and (tol["min"] is None or value >= tol["min"]) and (tol["max"] is None or value <= tol["max"])
+        checks[key] = {"value": value, "tolerance": tol, "passed": bool(ok)}
+    summary = {"case": base.name, "length": conv["length"], "metrics": conv["metrics"], "sph": sph,
+               "grid": grid, "orders": orders, "checks": checks,
+               "passed": all(c["passed"] for c in checks.values())}
+    write_json(out / "convergence.json", summary)
+    from .figures import convergence_figure
+
+    summary["figure"] = str(convergence_figure(summary, out))
+    return summary
+
+
+def print_convergence(summary: dict) -> None:
+    ms = summary["metrics"]
+    print(f"{summary['case']}: SPH (N = {summary['length']:.3g} m / spacing)")
+    print("  " + "N".ljust(8) + "wall s".ljust(9) + "".join(m.ljust(20) for m in ms))
+    for row in summary["sph"]:
+        print("  " + f"{row['N']:<8.4g}{row['wall_seconds']:<9.1f}" + "".join(f"{row['errors'][m]:<20.4g}" for m in ms))
+    if summary["grid"]:
+        print("py-pde (cells)")
+        for row in summary["grid"]:
+            errs = row.get("errors", {})
+            print("  " + f"{row['cells']:<8d}{row['wall_seconds']:<9.2f}" + "".join(
+                f"{errs[m]:<20.4g}" if m in errs else "-".ljust(20) for m in ms))
+    print("observed orders")
+    for m, o in summary["orders"].items():
+        g = "-" if o["grid"] is None else f"{o['grid']:.2f}"
+        print(f"  {m:24s} SPH {o['sph']:.2f}   py-pde {g}")
+    for key, c in summary["checks"].items():
+        print(f"  {key}: {c['value']:.3g} {'PASS' if c['passed'] else 'FAIL'} (min {c['tolerance']['min']})")

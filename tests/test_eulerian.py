@@ -103,3 +103,11 @@ def test_convergence_table_is_checked():
         load_case("poiseuille_2d", overrides={"convergence.metrics": ["no_such_metric"]})
     with pytest.raises(CaseError, match="convergence.spacings"):
         load_case("poiseuille_2d", overrides={"convergence.spacings": [1e-4]})
+
+
+@pytest.mark.slow
+def test_plain_wcsph_taylor_green_decays_far_too_fast(tmp_path):
+    """The known failure, reported: without shifting the vortex loses most of its speed by t = 2."""
+    case = load_case("taylor_green_plain_2d", tier="coarse")
+    m = run_case(case, tmp_path / "plain", frames=False, progress=False)["metrics"]
+    assert m["umax_rel_error"]["value"] > 0.5 and m["decay_rate_rel_error"]["value"] > 0.5

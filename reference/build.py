@@ -16,7 +16,7 @@ import numpy as np
 from .boundaries import BOUNDARIES
 from .case import Case
 from .constraints import DomainBox, WallCollision
-from .context import SPHSettings
+from .context import SPHSettings, StepContext
 from .effects import EFFECTS
 from .equation_of_state import EQUATIONS_OF_STATE
 from .params import CaseError, EffectParamError
@@ -315,12 +315,16 @@ def _check_targets_in_domain(case: Case, control) -> None:
                             f"leave the domain {lo.tolist()}..{hi.tolist()} m")
 
 
-def build(case: Case, variant: str = "reference") -> Simulation:
-    """A ready-to-run Simulation of ``case`` with the given variant (only 'reference' here)."""
+VARIANT_NAMES = ("reference", "numba")
+
+
+def build(case: Case, variant: str = "reference", fallback: bool = False) -> Simulation:
+    """A ready-to-run Simulation of ``case`` with the given variant: 'reference', or 'numba'
+    (variants.numba). ``fallback`` lets the reference run the effects a variant lacks."""
     from .validators import VALIDATORS
 
-    if variant != "reference":
-        raise CaseError(case.file, "variant", variant, "unknown variant (available: reference)")
+    if variant not in VARIANT_NAMES:
+        raise CaseError(case.file, "variant", variant, f"unknown variant (available: {', '.join(VARIANT_NAMES)})")
     check_memory(case)  # before anything large is allocated
     if case["time"]["step"] == "adaptive" and not case["effects"] and not math.isfinite(case["time"]["max_dt"]):
         raise CaseError(case.file, "time.step", "adaptive", "no effect is declared, so nothing limits an adaptive "
@@ -345,6 +349,17 @@ def build(case: Case, variant: str = "reference") -> Simulation:
         except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
             reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
             raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None
+    context_class, implementations = StepContext, {e.name: "reference" for e in effects}
+    if variant == "numba":
+        from variants import numba as numba_variant
+
+        lacking = numba_variant.missing(effects)
+        if lacking and not fallback:
+            raise CaseError(case.file, f"effects.{lacking[0]}", lacking[0],
+                            f"the numba variant has no implementation of {', '.join(lacking)}; "
+                            "run with --fallback to let the reference run it (recorded in metrics.json)")
+        effects, implementations = numba_variant.adapt(effects, info, fallback)
+        context_class = numba_variant.NumbaStepContext
     gravity = next((e for e in effects if e.name == "gravity"), None)
     boundary = None
     if case["boundary"] is not None:
@@ -377,4 +392,6 @@ def build(case: Case, variant: str = "reference") -> Simulation:
     if case["validation"] is not None:
         v = case["validation"]
         validator = VALIDATORS[v["type"]]({k: val for k, val in v.items() if k not in ("type", "tolerances")}, case)
-    return Simulation(case, state, settings, effects, constraints, validator, variant)
+    sim = Simulation(case, state, settings, effects, constraints, validator, variant)
+    sim.context_class, sim.implementations = context_class, implementations
+    return sim

@@ -1,4 +1,4 @@
-"""Command line: ``skelsph run | validate | converge | cases | report``.
+"""Command line: ``skelsph run | validate | converge | sweep | cases | report``.
 
 Exit status: 0 passed, 1 a metric failed, 2 bad input (one line ``error: FILE: key 'K' = VALUE: reason``,
 no traceback, nothing written), 3 the run went wrong (the guard's one line naming step, time, quantity
@@ -47,7 +47,8 @@ def cmd_run(args) -> int:
             raise CaseError("skelsph run", "case", None, "name a case (see `skelsph cases`) or give --resume DIR")
         case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
         out = Path(args.out or f"runs/{case.name}-{args.tier}")
-        result = run_case(case, out, variant=args.variant, frames=not args.no_frames, max_steps=args.max_steps)
+        result = run_case(case, out, variant=args.variant, frames=not args.no_frames, max_steps=args.max_steps,
+                          fallback=args.fallback)
     if not result.get("complete", True):
         print(f"stopped after {result['n_steps']} steps at t = {result['time']:.6g} s (--max-steps); results in {out}")
         return 0
@@ -139,6 +140,35 @@ def cmd_converge(args) -> int:
     return 0 if summary["passed"] else 1
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import cheapest_passing, make_executor, pareto_figures, parse_option, points, run_sweep
+
+    options = dict(parse_option(o) for o in args.option or [])
+    variants = [v for v in args.variants.split(",") if v]
+    pts = points(args.cases, args.tier, variants, options)  # every point's case is checked first
+    out = Path(args.out)
+    executor, closer = make_executor(args.executor, args.jobs)
+    import os
+
+    jobs = args.jobs or os.cpu_count() or 1
+    threads = args.threads or (max(1, (os.cpu_count() or 1) // jobs) if args.executor == "local" else 1)
+    try:
+        results = run_sweep(pts, out, executor, threads=threads)
+    finally:
+        (closer.close if hasattr(closer, "close") else closer.shutdown)()
+    figures = pareto_figures(results, out)
+    print(f"{'case':24s} {'variant':10s} {'options':40s} {'status':7s} {'pass':5s} {'worst/tol':>9s} {'wall s':>8s}")
+    for r in results:
+        ratio = "-" if r.get("worst_ratio") is None else f"{r['worst_ratio']:.3g}"
+        print(f"{r['case']:24s} {r['variant']:10s} {json.dumps(r['overrides'])[:40]:40s} {r['status']:7s} "
+              f"{str(r['passed']):5s} {ratio:>9s} {r['wall_seconds']:8.1f}")
+    for case, best in cheapest_passing(results).items():
+        print(f"cheapest passing {case}: " + ("none" if best is None else
+              f"{best['variant']} {json.dumps(best['overrides'])} ({best['wall_seconds']:.1f} s)"))
+    print(f"sweep written to {out / 'sweep.csv'}, {out / 'sweep.json'} and {len(figures)} Pareto figure(s)")
+    return 0 if all(r["status"] == "ok" for r in results) else 1
+
+
 def cmd_report(args) -> int:
     from .figures import validation_figures
 
@@ -167,7 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tier", default="coarse")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key (repeatable)")
     p.add_argument("--out", help="results directory (default runs/CASE-TIER)")
-    p.add_argument("--variant", default="reference")
+    p.add_argument("--variant", default="reference", help="reference or numba")
+    p.add_argument("--fallback", action="store_true",
+                   help="let the reference run the effects the variant lacks (recorded in metrics.json)")
     p.add_argument("--no-frames", action="store_true", help="write no .vtp frames")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run in DIR from its last checkpoint")
     p.add_argument("--max-steps", type=int, metavar="N", help="stop after N steps (a smoke run; no metrics)")
@@ -188,6 +220,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="results directory (default runs/converge-CASE)")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_converge)
+
+    p = sub.add_parser("sweep", help="accuracy against cost: cases x options x variants, table and Pareto plots")
+    p.add_argument("cases", nargs="+")
+    p.add_argument("--tier", default="coarse")
+    p.add_argument("--option", action="append", metavar="KEY=V1,V2", help="an override and its values (repeatable)")
+    p.add_argument("--variants", default="reference", help="comma-separated: reference,numba")
+    p.add_argument("--executor", default="local", help="local (process pool) or dask://HOST:PORT")
+    p.add_argument("--jobs", type=int, help="local processes (default: one per core)")
+    p.add_argument("--threads", type=int, help="numba threads per point (default: cores / jobs; dask: 1)")
+    p.add_argument("--out", default="runs/sweep")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("cases", help="list the cases")
     p.set_defaults(func=cmd_cases)

@@ -26,7 +26,7 @@ def evaluate_accelerations(sim, state) -> tuple[np.ndarray, StepContext]:
     """Sum of all declared effects' accelerations; zero on walls. Records density/pressure on state.
     With the continuity density form the integrator asks ``ctx.density_rate`` itself, at the velocity
     its scheme needs (the pairs stay those of this evaluation)."""
-    ctx = StepContext(state, sim.settings)
+    ctx = getattr(sim, "context_class", StepContext)(state, sim.settings)  # a variant may compile parts of it
     a = np.zeros_like(state.position)
     for effect in sim.effects:
         a += effect.acceleration(ctx)

@@ -160,14 +160,14 @@ def _write_checkpoint(out: Path, sim, loop: _Loop) -> bool:
 
 
 def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames: bool = True,
-             progress: bool = True, max_steps: int | None = None) -> dict:
+             progress: bool = True, max_steps: int | None = None, fallback: bool = False) -> dict:
     """Run ``case`` to its end time and write its results directory. Returns the metrics.json dict.
 
     ``max_steps`` stops after that many steps (a smoke run: no metrics.json is written, the returned
     dict has ``complete = False``). A guard failure raises SimulationError after writing failure.json
     and last_good_state.npz; SIGINT raises RunInterrupted after writing a checkpoint."""
     out = Path(out_dir)
-    sim = build(case, variant)  # refuses bad input before anything is written
+    sim = build(case, variant, fallback=fallback)  # refuses bad input before anything is written
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("metrics.json", "failure.json", "last_good_state.npz", CHECKPOINT):
         if (out / stale).exists():
@@ -291,6 +291,7 @@ def _advance(sim, loop: _Loop, out: Path, frames: bool, progress: bool, max_step
         "case_hash": case.hash,
         "tier": case.tier,
         "variant": sim.variant,
+        "implementations": getattr(sim, "implementations", None),
         "complete": True,
         "dimension": case.dim,
         "n_fluid": n_fluid,

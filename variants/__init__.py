@@ -1,1 +1,1 @@
-"""Faster or alternative implementations that must agree with the reference (numba first; none yet)."""
+"""Faster or alternative implementations that must agree with the reference: numba (variants.numba)."""

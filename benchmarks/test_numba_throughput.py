@@ -1,0 +1,66 @@
+"""Step time and fluid-particle-steps per second of the reference and the numba variant on the dam
+break, 2D at ~1k / 10k / 100k and 3D at ~10k fluid particles, numba at 1 and 2 threads; the same-run
+ratio numba / reference is in each numba result's extra_info (``speedup_vs_reference``). Accuracy rides
+along: the one-step agreement with the reference (``max_rel_velocity_difference``).
+
+    .venv/bin/python -m pytest benchmarks/test_numba_throughput.py --benchmark-autosave
+"""
+
+import time
+
+import numba
+import numpy as np
+import pytest
+
+from reference.build import build
+from reference.case import load_case
+
+A = 0.05715  # m, column width of the dam breaks
+SIZES = {"2d_1k": ("dam_break_2d", A / 16), "2d_10k": ("dam_break_2d", A / 70.7), "2d_100k": ("dam_break_2d", A / 224),
+         "3d_10k": ("dam_break_3d", A / 17.4)}
+_reference_seconds: dict[str, float] = {}
+
+
+def _sim(size, variant):
+    name, dx = SIZES[size]
+    sim = build(load_case(name, tier="coarse", overrides={"sph.spacing": dx}), variant)
+    sim.step(1.0)  # compilation and the first neighbour search outside the timing
+    return sim
+
+
+def _reference_step_seconds(size, steps=3):
+    """The reference's median step time at this size, measured once per session beside the numba runs."""
+    if size not in _reference_seconds:
+        sim = _sim(size, "reference")
+        times = []
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            sim.step(1.0)
+            times.append(time.perf_counter() - t0)
+        _reference_seconds[size] = float(np.median(times))
+    return _reference_seconds[size]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("size", list(SIZES))
+def test_numba_dam_break_step(benchmark, size, threads):
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip(f"only {numba.config.NUMBA_NUM_THREADS} numba threads available")
+    numba.set_num_threads(threads)
+    sim = _sim(size, "numba")
+    steps = 5
+
+    def run():
+        for _ in range(steps):
+            sim.step(1.0)
+
+    benchmark.pedantic(run, rounds=3, iterations=1)
+    median = benchmark.stats.stats.median / steps
+    ref = _reference_step_seconds(size)
+    n = sim.state.n_fluid
+    check_ref, check_var = _sim(size, "reference"), _sim(size, "numba")
+    diff = np.abs(check_ref.state.velocity - check_var.state.velocity).max() / np.abs(check_ref.state.velocity).max()
+    benchmark.extra_info.update({"n_fluid": n, "n_particles": sim.state.n, "threads": threads, "step_seconds": median,
+                                 "fluid_particle_steps_per_second": n / median, "reference_step_seconds": ref,
+                                 "speedup_vs_reference": ref / median, "max_rel_velocity_difference": float(diff)})
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)

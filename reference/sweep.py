@@ -1,0 +1,235 @@
+"""Accuracy-against-cost sweeps: cases x spacings x variants x options, one table and a Pareto plot per case.
+
+Each point is one run of a case with a set of overrides and a variant. Its key is a hash of the
+resolved case (``Case.hash``, which covers every override), the variant and the code version (git
+commit, plus a hash of uncommitted changes), so a repeated sweep reuses every finished point and an interrupted one resumes where it
+stopped: a point's ``result.json`` is written atomically when it ends. A failing point (bad input, a
+guard stop, any exception) is recorded with ``status = "failed"`` and its error; the sweep goes on.
+
+The runner is written against ``concurrent.futures.Executor``: a local process pool by default (one
+fresh process per point, so its peak memory is the point's own), or a dask.distributed cluster
+(``dask://HOST:PORT``, through ``Client.get_executor()``). Each point runs numba with
+``threads`` threads (local: cores / processes), so parallel points do not oversubscribe the cores.
+
+Accuracy of a point is summarised as ``worst_ratio``: the largest value / max-tolerance over the
+metrics with a max tolerance (<= 1 means every such gate passes); ``passed`` is the case's own verdict.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+
+from .params import CaseError
+
+
+def parse_option(text: str) -> tuple[str, list]:
+    """``key=v1,v2,...`` -> (key, [values]) with each value parsed as in ``--set``."""
+    from .case import parse_override
+
+    if "=" not in text:
+        raise CaseError("--option", "option", text, "expected KEY=VALUE1,VALUE2,...")
+    key, values = text.split("=", 1)
+    return key, [parse_override(f"{key}={v}")[1] for v in values.split(",") if v != ""]
+
+
+def code_version() -> str:
+    """The git commit, plus a hash of the uncommitted changes to tracked files when there are any."""
+    import subprocess
+
+    from .output import git_commit
+
+    commit = git_commit()
+    try:
+        diff = subprocess.run(["git", "diff", "HEAD"], cwd=Path(__file__).parent, capture_output=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        diff = b""
+    return commit if not diff else f"{commit}+{hashlib.sha256(diff).hexdigest()[:12]}"
+
+
+def points(cases: list[str], tier: str, variants: list[str], options: dict[str, list]) -> list[dict]:
+    """Every combination, each with its resolved case hash and key (bad input is refused here)."""
+    from .case import load_case
+
+    commit = code_version()
+    keys = list(options)
+    out = []
+    for name in cases:
+        for combo in itertools.product(*(options[k] for k in keys)):
+            overrides = dict(zip(keys, combo))
+            case = load_case(name, tier=tier, overrides=overrides)
+            for variant in variants:
+                key = hashlib.sha256(json.dumps([case.hash, variant, commit]).encode()).hexdigest()[:16]
+                out.append({"case": case.name, "tier": tier, "variant": variant, "overrides": overrides,
+                            "case_hash": case.hash, "commit": commit, "key": key})
+    return out
+
+
+def run_point(point: dict, out_dir: str) -> dict:
+    """Run one point (in a worker process) and write its result.json; never raises."""
+    import resource
+
+    from .case import load_case
+    from .output import write_json
+    from .run import run_case
+
+    if point.get("threads"):  # numba threads of this point: parallel points must not oversubscribe the cores
+        import numba
+
+        numba.set_num_threads(min(point["threads"], numba.config.NUMBA_NUM_THREADS))
+    where = Path(out_dir) / "points" / point["key"]
+    where.mkdir(parents=True, exist_ok=True)
+    record = dict(point)
+    t0 = time.perf_counter()
+    try:
+        case = load_case(point["case"], tier=point["tier"], overrides=point["overrides"])
+        r = run_case(case, where / "run", variant=point["variant"], frames=False, progress=False)
+        tols = {k: m for k, m in r["metrics"].items() if m["tolerance"] and m["tolerance"].get("max")}
+        ratios = [m["value"] / m["tolerance"]["max"] for m in tols.values() if m["value"] is not None]
+        record.update({"status": "ok", "passed": r["passed"], "wall_seconds": r["wall_seconds"],
+                       "particle_steps_per_second": r["particle_steps_per_second"], "n_fluid": r["n_fluid"],
+                       "worst_ratio": max(ratios) if ratios else None,
+                       "metrics": {k: m["value"] for k, m in r["metrics"].items()}})
+    except BaseException as exc:  # a failing point is data, not the end of the sweep
+        record.update({"status": "failed", "passed": False, "wall_seconds": time.perf_counter() - t0,
+                       "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=3)})
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+    record["peak_memory_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    write_json(where / "result.json", record)
+    return record
+
+
+def make_executor(spec: str, jobs: int | None) -> tuple[Executor, object]:
+    """(executor, closer). ``local`` (default) or ``dask://HOST:PORT``."""
+    if spec.startswith("dask://"):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise CaseError("--executor", "executor", spec, "needs dask.distributed (pip install 'skelsph[dask]')") from None
+
+        client = Client(spec[len("dask://"):])
+        return client.get_executor(), client
+    if spec != "local":
+        raise CaseError("--executor", "executor", spec, "expected 'local' or 'dask://HOST:PORT'")
+    pool = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1, max_tasks_per_child=1)
+    return pool, pool
+
+
+def run_sweep(pts: list[dict], out: str | Path, executor: Executor, threads: int | None = None) -> list[dict]:
+    """Run the points not yet done (reusing finished result.json files) and write sweep.csv/json.
+    ``threads``: numba threads per point (recorded; not part of the key)."""
+    out = Path(out)
+    pts = [{**p, "threads": threads} for p in pts]
+    out.mkdir(parents=True, exist_ok=True)
+    results, todo = {}, []
+    for p in pts:
+        done = out / "points" / p["key"] / "result.json"
+        if done.exists():
+            results[p["key"]] = {**json.loads(done.read_text()), "cached": True}
+        else:
+            todo.append(p)
+    print(f"sweep: {len(pts)} points, {len(results)} cached, {len(todo)} to run", file=sys.stderr)
+    futures = {p["key"]: executor.submit(run_point, p, str(out)) for p in todo}
+    for k, (key, fut) in enumerate(futures.items()):
+        try:
+            results[key] = {**fut.result(), "cached": False}
+        except BaseException as exc:  # the worker itself died
+            results[key] = {**next(p for p in todo if p["key"] == key), "status": "failed", "passed": False,
+                            "error": f"{type(exc).__name__}: {exc}", "cached": False}
+        r = results[key]
+        print(f"  [{k + 1}/{len(todo)}] {r['case']} {r['variant']} {r['overrides']}: {r['status']}"
+              f"{'' if r['status'] == 'ok' else ' (' + r.get('error', '') + ')'}", file=sys.stderr)
+    ordered = [results[p["key"]] for p in pts]
+    write_table(ordered, out)
+    return ordered
+
+
+COLUMNS = ("case", "tier", "variant", "options", "threads", "status", "passed", "worst_ratio", "wall_seconds",
+           "particle_steps_per_second", "n_fluid", "peak_memory_bytes", "key", "error")
+
+
+def write_table(results: list[dict], out: Path) -> None:
+    from .output import write_json
+
+    write_json(out / "sweep.json", {"points": results})
+    tmp = out / "sweep.csv.tmp"
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        metric_names = sorted({m for r in results for m in r.get("metrics", {})})
+        w.writerow(list(COLUMNS) + metric_names)
+        for r in results:
+            row = [json.dumps(r["overrides"], sort_keys=True) if c == "options" else r.get(c, "") for c in COLUMNS]
+            w.writerow(row + [r.get("metrics", {}).get(m, "") for m in metric_names])
+    os.replace(tmp, out / "sweep.csv")
+
+
+def pareto(results: list[dict]) -> list[bool]:
+    """Non-dominated points of (wall_seconds, worst_ratio), both smaller-better; failed points never."""
+    ok = [r["status"] == "ok" and r.get("worst_ratio") is not None for r in results]
+    flags = []
+    for a, ra in zip(ok, results):
+        if not a:
+            flags.append(False)
+            continue
+        dominated = any(b and rb is not ra and rb["wall_seconds"] <= ra["wall_seconds"]
+                        and rb["worst_ratio"] <= ra["worst_ratio"]
+                        and (rb["wall_seconds"] < ra["wall_seconds"] or rb["worst_ratio"] < ra["worst_ratio"])
+                        for b, rb in zip(ok, results))
+        flags.append(not dominated)
+    return flags
+
+
+def cheapest_passing(results: list[dict]) -> dict[str, dict | None]:
+    """Per case, the passing point with the smallest wall time."""
+    out = {}
+    for r in results:
+        best = out.get(r["case"])
+        if r["status"] == "ok" and r["passed"] and (best is None or r["wall_seconds"] < best["wall_seconds"]):
+            out[r["case"]] = r
+        out.setdefault(r["case"], None)
+    return out
+
+
+def pareto_figures(results: list[dict], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for case in sorted({r["case"] for r in results}):
+        rs = [r for r in results if r["case"] == case]
+        front = pareto(rs)
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        for r, f in zip(rs, front):
+            if r["status"] != "ok" or r.get("worst_ratio") is None:
+                continue
+            label = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in r["overrides"].items()) + f" [{r['variant']}]"
+            ax.plot(r["wall_seconds"], r["worst_ratio"], "o" if f else "x", ms=8 if f else 6,
+                    color="tab:red" if f else "0.4")
+            ax.annotate(label, (r["wall_seconds"], r["worst_ratio"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.axhline(1.0, color="k", ls=":", lw=1, label="every gate at its tolerance")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel("worst metric / tolerance")
+        ax.plot([], [], "o", color="tab:red", label="non-dominated")
+        ax.plot([], [], "x", color="0.4", label="dominated")
+        n_failed = sum(r["status"] != "ok" for r in rs)
+        ax.set_title(f"{case}: accuracy against cost" + (f" ({n_failed} failed points)" if n_failed else ""), fontsize=10)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out / f"pareto_{case}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths

@@ -1,0 +1,56 @@
+"""Sweeps: a small sweep on a dask LocalCluster equals the serial run, a failing point is recorded and
+does not stop the sweep, and a repeated sweep costs nothing (every point cached)."""
+
+import json
+
+import pytest
+
+from reference.sweep import cheapest_passing, pareto, pareto_figures, points, run_sweep
+
+
+class SerialExecutor:
+    """concurrent.futures-style executor that runs each call at once, in this process."""
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        fut = Future()
+        fut.set_result(fn(*args))
+        return fut
+
+
+def _points():
+    ok = points(["free_fall"], "coarse", ["reference", "numba"], {"sph.spacing": [0.05, 0.04]})
+    # c = 100 sqrt(gH) with a fixed step 16x above the CFL limit: the guard stops it (a failing point)
+    bad = points(["stiff_column_2d"], "coarse", ["reference"], {"time.step": ["fixed"], "time.dt": [1.0e-3],
+                                                                "time.end": [0.2]})
+    return ok + bad
+
+
+def _essentials(results):
+    return [(r["key"], r["status"], r["passed"], r.get("metrics")) for r in results]
+
+
+def test_sweep_on_dask_equals_serial_and_records_the_failure(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    pts = _points()
+    serial = run_sweep(pts, tmp_path / "serial", SerialExecutor())
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            parallel = run_sweep(pts, tmp_path / "dask", client.get_executor(), threads=1)
+    assert _essentials(serial) == _essentials(parallel)
+    failed = [r for r in parallel if r["status"] == "failed"]
+    assert len(failed) == 1 and "SimulationError" in failed[0]["error"]
+    assert sum(r["status"] == "ok" for r in parallel) == 4
+    # free fall is exact whatever the spacing or variant
+    assert all(r["metrics"]["position_rel_error"] < 1e-12 for r in parallel if r["status"] == "ok")
+    table = (tmp_path / "dask" / "sweep.csv").read_text().splitlines()
+    assert len(table) == 1 + len(pts) and table[0].startswith("case,tier,variant")
+    assert json.loads((tmp_path / "dask" / "sweep.json").read_text())["points"][0]["key"] == pts[0]["key"]
+    # a repeated sweep reruns nothing
+    again = run_sweep(pts, tmp_path / "dask", SerialExecutor())
+    assert all(r["cached"] for r in again) and _essentials(again) == _essentials(parallel)
+    best = cheapest_passing(parallel)
+    assert best["free_fall"] is not None and best["stiff_column_2d"] is None
+    assert any(pareto([r for r in parallel if r["case"] == "free_fall"]))
+    assert [p.name for p in pareto_figures(parallel, tmp_path)] == ["pareto_free_fall.png", "pareto_stiff_column_2d.png"]

@@ -1,0 +1,149 @@
+"""NumbaStepContext: the reference StepContext with the neighbour search, the summation density, the
+continuity density rate and the Adami 2012 wall fields (pressure, density, no-slip velocity) done by
+compiled loops over the CSR rows; formulas and sources as in reference.context and reference.boundaries.
+The EOS is the reference's. ``pairs`` (the reference's Pairs) is built from the CSR lists only when a
+reference effect asks for it (fallback), so such an effect sees exactly what it would in the reference."""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from reference.context import StepContext
+
+from reference.boundaries import BoundaryAdami2012
+
+from .jit import njit_parallel, prange
+from .kernels import gradient_factor, kernel_args, value
+from .neighbours import CSR, find_neighbours
+
+
+@njit_parallel
+def summation_density(offsets, nbr, distance, mass, kid, k, H):
+    """rho_i = m_i W(0) + sum_j m_j W(|r_ij|) (paper eq. 7, Müller 2003 eq. 3), kg/m^3."""
+    n = len(offsets) - 1
+    rho = np.empty(n)
+    w0 = value(kid, k, H, 0.0)
+    for i in prange(n):
+        s = mass[i] * w0
+        for q in range(offsets[i], offsets[i + 1]):
+            s += mass[nbr[q]] * value(kid, k, H, distance[q])
+        rho[i] = s
+    return rho
+
+
+@njit_parallel
+def density_rate(offsets, nbr, r_ij, distance, fluid, mass, v, kid, k, H):
+    """d rho_i / dt = sum_j m_j (v_i - v_j) . grad_i W_ij (Monaghan 1992 eq. 2.8), fluid rows; kg/m^3/s."""
+    n, d = len(offsets) - 1, r_ij.shape[1]
+    out = np.zeros(n)
+    for i in prange(n):
+        if not fluid[i]:
+            continue
+        s = 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            g = gradient_factor(kid, k, H, distance[q])
+            dot = 0.0
+            for m in range(d):
+                dot += (v[i, m] - v[j, m]) * r_ij[q, m]
+            s += mass[j] * dot * g
+        out[i] = s
+    return out
+
+
+@njit_parallel
+def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H):
+    """Per wall particle w, over its fluid neighbours f (Adami 2012 eqs. 22, 27):
+    sum W, sum p_f W + rho_f (g . r_wf) W, and sum v_f W."""
+    n, d = len(offsets) - 1, r_ij.shape[1]
+    sum_w = np.zeros(n)
+    sum_p = np.zeros(n)
+    sum_v = np.zeros((n, d))
+    for w in prange(n):
+        if fluid[w]:
+            continue
+        for q in range(offsets[w], offsets[w + 1]):
+            f = nbr[q]
+            if not fluid[f]:
+                continue
+            W = value(kid, k, H, distance[q])
+            g_dot_r = 0.0
+            for m in range(d):
+                g_dot_r += r_ij[q, m] * g[m]
+            sum_w[w] += W
+            sum_p[w] += p[f] * W + rho[f] * g_dot_r * W
+            for m in range(d):
+                sum_v[w, m] += v[f, m] * W
+    return sum_w, sum_p, sum_v
+
+
+class NumbaStepContext(StepContext):
+    @cached_property
+    def csr(self) -> CSR:
+        self._mark("pairs")
+        s = self.settings
+        st = self.state
+        active = None if np.all(st.fluid) else st.fluid
+        return find_neighbours(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
+
+    @cached_property
+    def pairs(self):
+        return self.csr.to_pairs()
+
+    @cached_property
+    def _density_pressure(self):
+        self._mark("density")
+        st = self.state
+        if self.settings.density_form == "continuity":
+            rho = st.density.copy()
+        else:
+            c = self.csr
+            rho = summation_density(c.offsets, c.j, c.distance, st.mass, *kernel_args(self.density_kernel))
+        p = self.eos.pressure(rho)
+        b = self.settings.boundary
+        if b is not None and not np.all(st.fluid):
+            if type(b) is not BoundaryAdami2012:
+                return b.wall_pressure_density(self, rho, p)
+            c = self.csr
+            g = np.asarray(b.body_acceleration(st.time), dtype=np.float64)
+            sum_w, sum_p, sum_v = adami_wall_sums(c.offsets, c.j, c.r_ij, c.distance, st.fluid, rho, p,
+                                                  st.velocity, g, *kernel_args(self.density_kernel))
+            self._wall_sums = (sum_w, sum_v)
+            wall = ~st.fluid
+            has = wall & (sum_w > 0.0)
+            p = p.copy()
+            rho = rho.copy()
+            p[wall] = 0.0
+            p[has] = sum_p[has] / sum_w[has]  # Adami eq. 27 (walls not accelerated)
+            if self.eos.clamp_negative:
+                p[wall] = np.maximum(p[wall], 0.0)
+            rho[wall] = self.eos.density(p[wall])  # Adami eq. 28
+        return rho, p
+
+    @cached_property
+    def density_rate(self):
+        self._mark("density_rate")
+        c, st = self.csr, self.state
+        return density_rate(c.offsets, c.j, c.r_ij, c.distance, st.fluid, st.mass, st.velocity,
+                            *kernel_args(self.density_kernel))
+
+    @cached_property
+    def viscous_velocity(self):
+        """Adami eqs. 22-23: walls 2 v_w - v^_w with v^_w = sum_f v_f W / sum_f W (no-slip)."""
+        self._mark("viscous_velocity")
+        b, st = self.settings.boundary, self.state
+        if b is None or np.all(st.fluid):
+            return st.velocity
+        if type(b) is not BoundaryAdami2012:
+            return b.viscous_velocity(self)
+        if not b.no_slip:
+            return st.velocity
+        if not hasattr(self, "_wall_sums"):
+            self.density  # the wall sums are built with the wall pressure
+        sum_w, sum_v = self._wall_sums
+        out = st.velocity.copy()
+        has = (~st.fluid) & (sum_w > 0.0)
+        out[has] = 2.0 * st.velocity[has] - sum_v[has] / sum_w[has, None]
+        return out

@@ -1,0 +1,205 @@
+"""Neighbour search: a cell-linked list with a counting sort, giving CSR neighbour lists.
+
+Particles are binned into cells at least one support radius wide (a counting sort: cell counts, their
+prefix sums, then one scatter), so every neighbour of a particle lies in its own or an adjacent cell
+(3^d cells). Two passes over the particles (prange): count the neighbours of each, then, from the prefix
+sums of the counts, write them. Row i of the CSR lists (``offsets[i]:offsets[i+1]``) holds j, r_ij and
+|r_ij| for every j != i with |r_ij| < H, in cell order. Periodic axes wrap (minimum image, as the
+reference); a periodic axis shorter than three cells visits each of its cells once. Pairs of two
+inactive particles (wall-wall) are left out, as in reference.neighbours.find_pairs.
+
+The rows are in the reference particle order (the state is never permuted), so the variant takes and
+returns the reference state unchanged; ``to_pairs`` gives the reference's Pairs of the same set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from reference.neighbours import Pairs
+
+from .jit import njit, njit_parallel, prange
+
+
+@dataclass
+class CSR:
+    offsets: np.ndarray   # (n + 1,) int64
+    j: np.ndarray         # (m,) int64
+    r_ij: np.ndarray      # (m, d) m
+    distance: np.ndarray  # (m,) m
+
+    def to_pairs(self) -> Pairs:
+        n = len(self.offsets) - 1
+        i = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.offsets))
+        return Pairs(i=i, j=self.j, r_ij=self.r_ij, distance=self.distance, n=n)
+
+
+@njit
+def _bin(position, lower, cell, ncell, periodic, length):
+    """Cell of each particle (linear index) and the counting sort: start of each cell, particles by cell."""
+    n, d = position.shape
+    cells = np.empty(n, np.int64)
+    for p in range(n):
+        c = 0
+        stride = 1
+        for k in range(d):
+            x = position[p, k] - lower[k]
+            if periodic[k]:
+                x = x - length[k] * np.floor(x / length[k])
+            ck = int(x / cell[k])
+            if ck >= ncell[k]:
+                ck = ncell[k] - 1
+            if ck < 0:
+                ck = 0
+            c += ck * stride
+            stride *= ncell[k]
+        cells[p] = c
+    total = 1
+    for k in range(d):
+        total *= ncell[k]
+    start = np.zeros(total + 1, np.int64)
+    for p in range(n):
+        start[cells[p] + 1] += 1
+    for c in range(total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for p in range(n):
+        order[fill[cells[p]]] = p
+        fill[cells[p]] += 1
+    return cells, start, order
+
+
+@njit
+def _axis_range(c, nc, periodic):
+    """Cell offsets to visit along one axis: -1..1, or every cell once on a periodic axis of < 3 cells."""
+    if periodic and nc < 3:
+        return -c, nc - 1 - c
+    return -1, 1
+
+
+@njit
+def _visit(i, position, support2, ncell, periodic, length, cells, start, order, active, out_j, out_r, out_d, base,
+           write):
+    """Count (write = False) or write the neighbours of particle i; returns the count."""
+    d = position.shape[1]
+    n0 = ncell[0]
+    n1 = ncell[1]
+    n2 = ncell[2] if d == 3 else 1
+    rem = cells[i]
+    c0 = rem % n0
+    rem //= n0
+    c1 = rem % n1
+    c2 = rem // n1 if d == 3 else 0
+    p0, p1 = periodic[0], periodic[1]
+    p2 = periodic[2] if d == 3 else False
+    lo0, hi0 = _axis_range(c0, n0, p0)
+    lo1, hi1 = _axis_range(c1, n1, p1)
+    lo2, hi2 = _axis_range(c2, n2, p2) if d == 3 else (0, 0)
+    xi0 = position[i, 0]
+    xi1 = position[i, 1]
+    xi2 = position[i, 2] if d == 3 else 0.0
+    L0, L1 = length[0], length[1]
+    L2 = length[2] if d == 3 else 0.0
+    act_i = active[i]
+    count = 0
+    for o2 in range(lo2, hi2 + 1):
+        k2 = c2 + o2
+        if p2:
+            k2 %= n2
+        elif k2 < 0 or k2 >= n2:
+            continue
+        for o1 in range(lo1, hi1 + 1):
+            k1 = c1 + o1
+            if p1:
+                k1 %= n1
+            elif k1 < 0 or k1 >= n1:
+                continue
+            for o0 in range(lo0, hi0 + 1):
+                k0 = c0 + o0
+                if p0:
+                    k0 %= n0
+                elif k0 < 0 or k0 >= n0:
+                    continue
+                c = k0 + n0 * (k1 + n1 * k2)
+                for s in range(start[c], start[c + 1]):
+                    j = order[s]
+                    if j == i or not (act_i or active[j]):
+                        continue
+                    r0 = xi0 - position[j, 0]
+                    if p0:
+                        r0 -= L0 * np.round(r0 / L0)
+                    r1 = xi1 - position[j, 1]
+                    if p1:
+                        r1 -= L1 * np.round(r1 / L1)
+                    r2 = 0.0
+                    if d == 3:
+                        r2 = xi2 - position[j, 2]
+                        if p2:
+                            r2 -= L2 * np.round(r2 / L2)
+                    dist2 = r0 * r0 + r1 * r1 + r2 * r2
+                    if dist2 < support2:
+                        if write:
+                            q = base + count
+                            out_j[q] = j
+                            out_r[q, 0] = r0
+                            out_r[q, 1] = r1
+                            if d == 3:
+                                out_r[q, 2] = r2
+                            out_d[q] = np.sqrt(dist2)
+                        count += 1
+    return count
+
+
+@njit_parallel
+def _search(position, support, ncell, periodic, length, cells, start, order, active):
+    """Two passes in cell order (neighbouring particles are processed together): count, then write."""
+    n, d = position.shape
+    support2 = support * support
+    counts = np.zeros(n, np.int64)
+    dummy_j = np.zeros(0, np.int64)
+    dummy_r = np.zeros((0, d))
+    dummy_d = np.zeros(0)
+    for s in prange(n):
+        i = order[s]
+        counts[i] = _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
+                           dummy_j, dummy_r, dummy_d, 0, False)
+    offsets = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        offsets[i + 1] = offsets[i] + counts[i]
+    m = offsets[n]
+    out_j = np.empty(m, np.int64)
+    out_r = np.empty((m, d))
+    out_d = np.empty(m)
+    for s in prange(n):
+        i = order[s]
+        _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
+               out_j, out_r, out_d, offsets[i], True)
+    return offsets, out_j, out_r, out_d
+
+
+def find_neighbours(position: np.ndarray, support_radius: float, periodic_lengths: np.ndarray | None = None,
+                    periodic_lower: np.ndarray | None = None, active: np.ndarray | None = None) -> CSR:
+    """CSR neighbour lists with the arguments of reference.neighbours.find_pairs."""
+    position = np.ascontiguousarray(position, dtype=np.float64)
+    n, d = position.shape
+    lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
+    periodic = lengths > 0
+    lower = np.where(periodic, 0.0 if periodic_lower is None else np.asarray(periodic_lower, float),
+                     position.min(axis=0) if n else 0.0)
+    ncell = np.empty(d, np.int64)
+    cell = np.empty(d)
+    for k in range(d):
+        if periodic[k]:
+            ncell[k] = max(1, int(np.floor(lengths[k] / support_radius)))
+            cell[k] = lengths[k] / ncell[k]
+        else:
+            extent = (position[:, k].max() - lower[k]) if n else 0.0
+            ncell[k] = max(1, int(np.floor(extent / support_radius)) + 1)
+            cell[k] = support_radius
+    act = np.ones(n, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
+    cells, start, order = _bin(position, lower, cell, ncell, periodic, lengths)
+    offsets, j, r, dist = _search(position, float(support_radius), ncell, periodic, lengths, cells, start, order, act)
+    return CSR(offsets, j, r, dist)

@@ -182,6 +182,13 @@ def cmd_report(args) -> int:
 
         cases = args.cases or [p.stem for p in available_cases() if "validation" in read_toml(p)]  # canonical and control
         results = validate(cases, args.tier, runs, jobs=args.jobs)
+    if args.convergence and not args.from_results:
+        from .case import load_case
+        from .convergence import print_convergence, run_convergence
+
+        for name in [r["case"] for r in results]:
+            if load_case(name, tier=None)["convergence"] is not None:
+                print_convergence(run_convergence(name, runs / f"converge-{name}", jobs=args.jobs))
     figures = validation_figures(runs, out)
     _print_table(results)
     print(f"report: {len(figures)} figures and validation results in {out}")
@@ -240,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tier", default="coarse")
     p.add_argument("--out", default="reports/latest")
     p.add_argument("--from-results", help="rebuild figures from saved run directories, without simulating")
+    p.add_argument("--convergence", action="store_true",
+                   help="also run every [convergence] study (skelsph converge) and draw its figure")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_report)
 

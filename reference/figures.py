@@ -222,6 +222,9 @@ def taylor_green_figure(runs: list[Path], out: Path) -> Path:
         if "umode" in obs[0]:
             axes[0].semilogy(t, [o["umode"] for o in obs], ":", color=f"C{k}", label=f"{metrics['case']}: mode amplitude")
         axes[1].semilogy(t, [o["energy"] for o in obs], "-", color=f"C{k}", label=metrics["case"])
+    t_max = max(json.loads((run / "observations.json").read_text())[-1]["t"] for run in runs)
+    for ax in axes:
+        ax.set_xlim(0.0, 1.05 * t_max)
     axes[0].set_ylabel("u_max / U")
     axes[1].set_ylabel("mean kinetic energy per mass / U^2")
     for ax in axes:

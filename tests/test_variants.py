@@ -107,3 +107,19 @@ def test_validation_passes_with_numba(tmp_path, name):
     failed = {k: v["value"] for k, v in result["metrics"].items() if v["passed"] is False}
     assert not failed and result["passed"]
     assert result["variant"] == "numba" and result["implementations"]["pressure_monaghan1992"] == "numba"
+
+
+def test_verlet_lists_equal_a_fresh_search_as_particles_move():
+    from variants.numba.neighbours import VerletLists
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.0, 1.0, (3000, 2))
+    lengths, lower, h = np.array([1.0, 0.0]), np.zeros(2), 0.05
+    lists = VerletLists(skin=0.2)
+    for step in range(12):
+        x = x + rng.uniform(-1, 1, x.shape) * 0.02 * h  # ~0.02 h a step: a rebuild every few steps
+        x[:, 0] %= 1.0
+        got = lists.find(x, h, lengths, lower, None).to_pairs()
+        ref = find_pairs(x, h, lengths, lower, None)
+        assert set(zip(got.i.tolist(), got.j.tolist())) == set(zip(ref.i.tolist(), ref.j.tolist())), step
+    assert 1 < lists.builds < 12

@@ -16,7 +16,7 @@ from reference.boundaries import BoundaryAdami2012
 
 from .jit import njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, value
-from .neighbours import CSR, find_neighbours
+from .neighbours import CSR, VerletLists
 
 
 @njit_parallel
@@ -82,11 +82,16 @@ def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H
 class NumbaStepContext(StepContext):
     @cached_property
     def csr(self) -> CSR:
+        """This evaluation's exact neighbour lists, from the simulation's Verlet lists (kept on the
+        settings object between evaluations; rebuilt when the particles have moved far enough)."""
         self._mark("pairs")
         s = self.settings
         st = self.state
         active = None if np.all(st.fluid) else st.fluid
-        return find_neighbours(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
+        lists = getattr(s, "verlet_lists", None)
+        if lists is None:
+            lists = s.verlet_lists = VerletLists()
+        return lists.find(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
 
     @cached_property
     def pairs(self):

@@ -203,3 +203,98 @@ def find_neighbours(position: np.ndarray, support_radius: float, periodic_length
     cells, start, order = _bin(position, lower, cell, ncell, periodic, lengths)
     offsets, j, r, dist = _search(position, float(support_radius), ncell, periodic, lengths, cells, start, order, act)
     return CSR(offsets, j, r, dist)
+
+
+@njit_parallel
+def _filter(position, support, periodic, length, cand_offsets, cand_j):
+    """The exact lists (|r_ij| < H) from candidate lists: count, prefix sums, write; rows keep their order."""
+    n, d = position.shape
+    support2 = support * support
+    counts = np.zeros(n, np.int64)
+    for i in prange(n):
+        c = 0
+        for q in range(cand_offsets[i], cand_offsets[i + 1]):
+            j = cand_j[q]
+            dist2 = 0.0
+            for k in range(d):
+                r = position[i, k] - position[j, k]
+                if periodic[k]:
+                    r -= length[k] * np.round(r / length[k])
+                dist2 += r * r
+            if dist2 < support2:
+                c += 1
+        counts[i] = c
+    offsets = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        offsets[i + 1] = offsets[i] + counts[i]
+    m = offsets[n]
+    out_j = np.empty(m, np.int64)
+    out_r = np.empty((m, d))
+    out_d = np.empty(m)
+    for i in prange(n):
+        w = offsets[i]
+        r = np.empty(3)  # this row's offset, written only for an accepted pair (rows are written in parallel)
+        for q in range(cand_offsets[i], cand_offsets[i + 1]):
+            j = cand_j[q]
+            dist2 = 0.0
+            for k in range(d):
+                rk = position[i, k] - position[j, k]
+                if periodic[k]:
+                    rk -= length[k] * np.round(rk / length[k])
+                r[k] = rk
+                dist2 += rk * rk
+            if dist2 < support2:
+                out_j[w] = j
+                for k in range(d):
+                    out_r[w, k] = r[k]
+                out_d[w] = np.sqrt(dist2)
+                w += 1
+    return offsets, out_j, out_r, out_d
+
+
+@njit_parallel
+def _max_displacement(position, reference, periodic, length):
+    n, d = position.shape
+    worst = np.zeros(n)
+    for i in prange(n):
+        s = 0.0
+        for k in range(d):
+            r = position[i, k] - reference[i, k]
+            if periodic[k]:
+                r -= length[k] * np.round(r / length[k])
+            s += r * r
+        worst[i] = s
+    return np.sqrt(worst.max()) if n else 0.0
+
+
+class VerletLists:
+    """Candidate lists within H (1 + skin), rebuilt by the cell list only when some particle has moved
+    more than skin H / 2 since the last build (then no pair can have entered the support unseen); each
+    step filters them to the exact |r_ij| < H lists. The pair set equals a fresh search's every step."""
+
+    def __init__(self, skin: float = 0.15):
+        self.skin = skin
+        self.built_at = None
+        self.active = None
+        self.candidates = None
+        self.builds = 0
+        self.steps = 0
+
+    def find(self, position, support_radius, periodic_lengths, periodic_lower, active) -> CSR:
+        position = np.ascontiguousarray(position, dtype=np.float64)
+        n, d = position.shape
+        lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
+        periodic = lengths > 0
+        self.steps += 1
+        same_active = (self.active is None and active is None) or (
+            self.active is not None and active is not None and np.array_equal(self.active, active))
+        stale = (self.built_at is None or self.built_at.shape != position.shape or not same_active
+                 or _max_displacement(position, self.built_at, periodic, lengths) > 0.5 * self.skin * support_radius)
+        if stale:
+            self.candidates = find_neighbours(position, support_radius * (1.0 + self.skin), periodic_lengths,
+                                              periodic_lower, active)
+            self.built_at = position.copy()
+            self.active = None if active is None else active.copy()
+            self.builds += 1
+        c = self.candidates
+        return CSR(*_filter(position, float(support_radius), periodic, lengths, c.offsets, c.j))

@@ -19,7 +19,7 @@ report: $(STAMP)
 	$(BIN)/skelsph report --tier coarse --out reports/latest
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n auto
+	$(BIN)/python -m pytest -n auto --durations=30
 
 clean:
 	rm -rf $(VENV) reports/latest

@@ -1,5 +1,5 @@
 """Step time and fluid-particle-steps per second of the reference and the numba variant on the dam
-break, 2D at ~1k / 10k / 100k and 3D at ~10k fluid particles, numba at 1 and 2 threads; the same-run
+break, 2D at ~1k / 10k / 100k and 3D at ~10k / 50k fluid particles, numba at 1 and 2 threads; the same-run
 ratio numba / reference is in each numba result's extra_info (``speedup_vs_reference``). Accuracy rides
 along: the one-step agreement with the reference (``max_rel_velocity_difference``).
 
@@ -17,7 +17,7 @@ from reference.case import load_case
 
 A = 0.05715  # m, column width of the dam breaks
 SIZES = {"2d_1k": ("dam_break_2d", A / 16), "2d_10k": ("dam_break_2d", A / 70.7), "2d_100k": ("dam_break_2d", A / 224),
-         "3d_10k": ("dam_break_3d", A / 17.4)}
+         "3d_10k": ("dam_break_3d", A / 17.4), "3d_50k": ("dam_break_3d", A / 29.8)}
 _reference_seconds: dict[str, float] = {}
 
 

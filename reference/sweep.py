@@ -199,11 +199,28 @@ def cheapest_passing(results: list[dict]) -> dict[str, dict | None]:
     return out
 
 
+def _label_125(value, _pos):
+    import math
+
+    if value <= 0:
+        return ""
+    mantissa = round(value / 10 ** math.floor(math.log10(value) + 1e-12), 6)
+    return f"{value:g}" if mantissa in (1.0, 2.0, 5.0) else ""
+
+
+def _formatter():
+    import matplotlib.ticker
+
+    return matplotlib.ticker.FuncFormatter(_label_125)
+
+
 def pareto_figures(results: list[dict], out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    _LABEL_125 = _formatter()
 
     paths = []
     for case in sorted({r["case"] for r in results}):
@@ -220,6 +237,9 @@ def pareto_figures(results: list[dict], out: Path) -> list[Path]:
         ax.axhline(1.0, color="k", ls=":", lw=1, label="every gate at its tolerance")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1, 2 and 5 of each decade, no crowding
+            axis.set_major_formatter(_LABEL_125)
+            axis.set_minor_formatter(_LABEL_125)
         ax.set_xlabel("wall time (s)")
         ax.set_ylabel("worst metric / tolerance")
         ax.plot([], [], "o", color="tab:red", label="non-dominated")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .params import REQUIRED, CaseError, Param, non_negative, positive, resolve_table
+from .params import CaseError, Param, non_negative, positive, resolve_table
 
 CASES_DIR = Path(__file__).parent / "cases"
 DATA_DIR = CASES_DIR / "data"

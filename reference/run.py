@@ -27,7 +27,6 @@ import sys
 import time as wallclock
 from pathlib import Path
 
-import numpy as np
 import tomli_w
 
 from .build import build

@@ -645,7 +645,6 @@ class DiffusionGaussian(Validator):
 
     def exact(self, x, t):
         p = self.params
-        d = x.shape[1] if x.ndim == 2 else 2
         w2 = p["width"] ** 2 + 2.0 * p["diffusivity"] * t
         c = np.asarray(p["center"])
         r2 = sum((x[..., k] - c[k]) ** 2 for k in range(len(c)))

@@ -145,7 +145,7 @@ def cmd_sweep(args) -> int:
 
     options = dict(parse_option(o) for o in args.option or [])
     variants = [v for v in args.variants.split(",") if v]
-    pts = points(args.cases, args.tier, variants, options)  # every point's case is checked first
+    pts = points(args.cases, [t for t in args.tier.split(",") if t], variants, options)  # every point's case is checked first
     out = Path(args.out)
     executor, closer = make_executor(args.executor, args.jobs)
     import os
@@ -162,8 +162,8 @@ def cmd_sweep(args) -> int:
         ratio = "-" if r.get("worst_ratio") is None else f"{r['worst_ratio']:.3g}"
         print(f"{r['case']:24s} {r['variant']:10s} {json.dumps(r['overrides'])[:40]:40s} {r['status']:7s} "
               f"{str(r['passed']):5s} {ratio:>9s} {r['wall_seconds']:8.1f}")
-    for case, best in cheapest_passing(results).items():
-        print(f"cheapest passing {case}: " + ("none" if best is None else
+    for (case, tier), best in cheapest_passing(results).items():
+        print(f"cheapest passing {case} ({tier}): " + ("none" if best is None else
               f"{best['variant']} {json.dumps(best['overrides'])} ({best['wall_seconds']:.1f} s)"))
     print(f"sweep written to {out / 'sweep.csv'}, {out / 'sweep.json'} and {len(figures)} Pareto figure(s)")
     return 0 if all(r["status"] == "ok" for r in results) else 1
@@ -230,9 +230,9 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("sweep", help="accuracy against cost: cases x options x variants, table and Pareto plots")
     p.add_argument("cases", nargs="+")
-    p.add_argument("--tier", default="coarse")
+    p.add_argument("--tier", default="coarse", help="a tier or comma-separated tiers (coarse,fine)")
     p.add_argument("--option", action="append", metavar="KEY=V1,V2", help="an override and its values (repeatable)")
-    p.add_argument("--variants", default="reference", help="comma-separated: reference,numba")
+    p.add_argument("--variants", default="reference", help="comma-separated: reference,numba,numba+fallback")
     p.add_argument("--executor", default="local", help="local (process pool) or dask://HOST:PORT")
     p.add_argument("--jobs", type=int, help="local processes (default: one per core)")
     p.add_argument("--threads", type=int, help="numba threads per point (default: cores / jobs; dask: 1)")

@@ -55,14 +55,29 @@ def code_version() -> str:
     return commit if not diff else f"{commit}+{hashlib.sha256(diff).hexdigest()[:12]}"
 
 
-def points(cases: list[str], tier: str, variants: list[str], options: dict[str, list]) -> list[dict]:
-    """Every combination, each with its resolved case hash and key (bad input is refused here)."""
+VARIANT_SPECS = ("reference", "numba", "numba+fallback")
+
+
+def parse_variant(spec: str) -> tuple[str, bool]:
+    """``numba+fallback`` -> ("numba", True): effects the variant lacks run the reference's."""
+    if spec not in VARIANT_SPECS:
+        raise CaseError("--variants", "variants", spec, f"expected one of {', '.join(VARIANT_SPECS)}")
+    name, _, fb = spec.partition("+")
+    return name, bool(fb)
+
+
+def points(cases: list[str], tier: str | list[str], variants: list[str], options: dict[str, list]) -> list[dict]:
+    """Every combination, each with its resolved case hash and key (bad input is refused here).
+    ``tier`` may be a list: the sweep then runs every tier (each with its own spacing and tolerances)."""
     from .case import load_case
 
+    for v in variants:
+        parse_variant(v)
     commit = code_version()
     keys = list(options)
     out = []
-    for name in cases:
+    tiers = [tier] if isinstance(tier, str) else list(tier)
+    for name, tier in itertools.product(cases, tiers):
         for combo in itertools.product(*(options[k] for k in keys)):
             overrides = dict(zip(keys, combo))
             case = load_case(name, tier=tier, overrides=overrides)
@@ -91,7 +106,8 @@ def run_point(point: dict, out_dir: str) -> dict:
     t0 = time.perf_counter()
     try:
         case = load_case(point["case"], tier=point["tier"], overrides=point["overrides"])
-        r = run_case(case, where / "run", variant=point["variant"], frames=False, progress=False)
+        variant, fallback = parse_variant(point["variant"])
+        r = run_case(case, where / "run", variant=variant, frames=False, progress=False, fallback=fallback)
         tols = {k: m for k, m in r["metrics"].items() if m["tolerance"] and m["tolerance"].get("max")}
         ratios = [m["value"] / m["tolerance"]["max"] for m in tols.values() if m["value"] is not None]
         record.update({"status": "ok", "passed": r["passed"], "wall_seconds": r["wall_seconds"],
@@ -188,14 +204,15 @@ def pareto(results: list[dict]) -> list[bool]:
     return flags
 
 
-def cheapest_passing(results: list[dict]) -> dict[str, dict | None]:
-    """Per case, the passing point with the smallest wall time."""
+def cheapest_passing(results: list[dict]) -> dict[tuple[str, str], dict | None]:
+    """Per (case, tier), the passing point with the smallest wall time (None where none passes)."""
     out = {}
     for r in results:
-        best = out.get(r["case"])
+        key = (r["case"], r["tier"])
+        best = out.get(key)
         if r["status"] == "ok" and r["passed"] and (best is None or r["wall_seconds"] < best["wall_seconds"]):
-            out[r["case"]] = r
-        out.setdefault(r["case"], None)
+            out[key] = r
+        out.setdefault(key, None)
     return out
 
 
@@ -223,8 +240,8 @@ def pareto_figures(results: list[dict], out: Path) -> list[Path]:
     _LABEL_125 = _formatter()
 
     paths = []
-    for case in sorted({r["case"] for r in results}):
-        rs = [r for r in results if r["case"] == case]
+    for case, tier in sorted({(r["case"], r["tier"]) for r in results}):
+        rs = [r for r in results if r["case"] == case and r["tier"] == tier]
         front = pareto(rs)
         fig, ax = plt.subplots(figsize=(6.4, 4.6))
         for r, f in zip(rs, front):
@@ -245,10 +262,10 @@ def pareto_figures(results: list[dict], out: Path) -> list[Path]:
         ax.plot([], [], "o", color="tab:red", label="non-dominated")
         ax.plot([], [], "x", color="0.4", label="dominated")
         n_failed = sum(r["status"] != "ok" for r in rs)
-        ax.set_title(f"{case}: accuracy against cost" + (f" ({n_failed} failed points)" if n_failed else ""), fontsize=10)
+        ax.set_title(f"{case} ({tier} tier): accuracy against cost" + (f" ({n_failed} failed points)" if n_failed else ""), fontsize=10)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        path = out / f"pareto_{case}.png"
+        path = out / f"pareto_{case}_{tier}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)

@@ -51,6 +51,7 @@ def test_sweep_on_dask_equals_serial_and_records_the_failure(tmp_path):
     again = run_sweep(pts, tmp_path / "dask", SerialExecutor())
     assert all(r["cached"] for r in again) and _essentials(again) == _essentials(parallel)
     best = cheapest_passing(parallel)
-    assert best["free_fall"] is not None and best["stiff_column_2d"] is None
+    assert best[("free_fall", "coarse")] is not None and best[("stiff_column_2d", "coarse")] is None
     assert any(pareto([r for r in parallel if r["case"] == "free_fall"]))
-    assert [p.name for p in pareto_figures(parallel, tmp_path)] == ["pareto_free_fall.png", "pareto_stiff_column_2d.png"]
+    assert [p.name for p in pareto_figures(parallel, tmp_path)] == ["pareto_free_fall_coarse.png",
+                                                                  "pareto_stiff_column_2d_coarse.png"]

@@ -1,0 +1,86 @@
+"""Run SPlisHSPlasH (PyPI ``pysplishsplash``) WCSPH on the skelsph dam-break scene and print its wall time.
+
+    python splishsplash_scene.py DIM SPACING STEPS OUT_DIR
+
+Runs in its own process: the wheel needs its bundled GL libraries preloaded (LD_PRELOAD, set by the
+benchmark) and cannot be re-initialised within one process. The scene matches skelsph's dam break: the
+Martin & Moyce column (a x 2a, a = 0.05715 m; in 3D a deep, between walls where skelsph's depth is
+periodic), a closed box 9a x 4a around it, WCSPH (Becker & Teschner 2007,
+stiffness 50 000 Pa, exponent 7), Akinci 2012 boundary particles, cubic-spline kernel with support radius
+4 particle radii = 2 spacings, a fixed time step, no viscosity, no output. Prints one JSON line:
+``{"steps": STEPS, "run_seconds": T}`` after SPlisHSPlasH's own log (which gives the particle counts), where T is the wall time of ``SimulatorBase.run()``
+(initialisation excluded; the benchmark takes the difference of two step counts, so the first
+neighbour search and set-up cancel).
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+A = 0.05715  # m
+DT = 2e-5  # s, fixed step (below the CFL limit at these spacings)
+
+# the unit cube centred at the origin, outward-facing triangles (as SPlisHSPlasH's data/models/UnitBox.obj)
+BOX_OBJ = """v -0.5 -0.5 0.5
+v 0.5 -0.5 0.5
+v -0.5 0.5 0.5
+v 0.5 0.5 0.5
+v -0.5 0.5 -0.5
+v 0.5 0.5 -0.5
+v -0.5 -0.5 -0.5
+v 0.5 -0.5 -0.5
+f 1 2 3
+f 3 2 4
+f 3 4 5
+f 5 4 6
+f 5 6 7
+f 7 6 8
+f 7 8 1
+f 1 8 2
+f 2 8 4
+f 4 8 6
+f 7 1 5
+f 5 1 3
+"""
+
+
+def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "box.obj").write_text(BOX_OBJ)
+    depth = A  # 3D: the column is a x 2a x a, between walls (skelsph: a periodic depth a)
+    box_lower, box_upper = [0.0, 0.0, -depth / 2], [9 * A, 4 * A, depth / 2]
+    if dim == 2:
+        box_lower[2], box_upper[2] = -0.5, 0.5
+    centre = [(u + l) / 2 for u, l in zip(box_upper, box_lower)]
+    cfg = {
+        "Configuration": {"pause": False, "sim2D": dim == 2, "particleRadius": spacing / 2, "simulationMethod": 0,
+                          "gravitation": [0, -9.81, 0], "cflMethod": 0, "timeStepSize": DT,
+                          "stopAt": steps * DT * (1 - 1e-6), "boundaryHandlingMethod": 0,
+                          "enableVTKExport": False, "enablePartioExport": False, "enableStateExport": False},
+        "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 0, "stiffness": 50000, "exponent": 7}],
+        "RigidBodies": [{"geometryFile": str(out / "box.obj"), "translation": centre,
+                         "scale": [u - l for u, l in zip(box_upper, box_lower)], "isDynamic": False, "isWall": True,
+                         "mapInvert": True, "mapThickness": 0.0, "mapResolution": [20, 20, 20], "samplingMode": 1}],
+        "FluidBlocks": [{"denseMode": 0, "start": [spacing / 2, spacing / 2, -depth / 2 + spacing / 2 if dim == 3 else -0.5],
+                         "end": [A, 2 * A, depth / 2 if dim == 3 else 0.5]}],
+    }
+    path = out / "scene.json"
+    path.write_text(json.dumps(cfg, indent=1))
+    return path
+
+
+def main() -> None:
+    dim, spacing, steps, out = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
+    import pysplishsplash as sph
+
+    base = sph.Exec.SimulatorBase()
+    base.init(useGui=False, sceneFile=str(scene(dim, spacing, steps, out)), outputDir=str(out / "output"))
+    t0 = time.perf_counter()
+    base.run()
+    seconds = time.perf_counter() - t0  # (run() cleans the simulation up: nothing of it may be touched after)
+    print(json.dumps({"steps": steps, "run_seconds": seconds}))
+
+
+if __name__ == "__main__":
+    main()

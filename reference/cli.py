@@ -170,29 +170,20 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .figures import validation_figures
+    from .report import run_report
 
-    out = Path(args.out)
-    runs = out / "runs"
-    if args.from_results:
-        runs = Path(args.from_results)
-        results = [json.loads((d / "metrics.json").read_text()) for d in sorted(runs.iterdir()) if (d / "metrics.json").exists()]
-    else:
-        from .case import available_cases, read_toml
-
-        cases = args.cases or [p.stem for p in available_cases() if "validation" in read_toml(p)]  # canonical and control
-        results = validate(cases, args.tier, runs, jobs=args.jobs)
     if args.convergence and not args.from_results:
         from .case import load_case
         from .convergence import print_convergence, run_convergence
 
-        for name in [r["case"] for r in results]:
+        for name in args.cases or [c for c in ("poiseuille_2d", "couette_2d", "diffusion_2d")]:
             if load_case(name, tier=None)["convergence"] is not None:
-                print_convergence(run_convergence(name, runs / f"converge-{name}", jobs=args.jobs))
-    figures = validation_figures(runs, out)
-    _print_table(results)
-    print(f"report: {len(figures)} figures and validation results in {out}")
-    return 0 if all(r["passed"] for r in results) else 1
+                print_convergence(run_convergence(name, Path(args.out) / "runs" / f"converge-{name}", jobs=args.jobs))
+    sweeps = [Path(d) for d in args.sweeps] if args.sweeps else None
+    return run_report(args.tier, Path(args.out), cases=args.cases or None, jobs=args.jobs,
+                      from_results=Path(args.from_results) if args.from_results else None,
+                      compare=Path(args.compare) if args.compare else None, sweeps=sweeps,
+                      perf=not args.no_perf, movies=not args.no_movies)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -242,14 +233,19 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("cases", help="list the cases")
     p.set_defaults(func=cmd_cases)
 
-    p = sub.add_parser("report", help="validate and draw the validation figures")
-    p.add_argument("cases", nargs="*")
+    p = sub.add_parser("report", help="run every case and write the HTML report (reports/latest/index.html)")
+    p.add_argument("cases", nargs="*", help="cases to run (default: every case with a validation table)")
     p.add_argument("--tier", default="coarse")
     p.add_argument("--out", default="reports/latest")
     p.add_argument("--from-results", help="rebuild figures from saved run directories, without simulating")
     p.add_argument("--convergence", action="store_true",
                    help="also run every [convergence] study (skelsph converge) and draw its figure")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    p.add_argument("--compare", metavar="SUMMARY", help="summary.json of the report to compare with "
+                   "(default: the one already in --out, from the previous build)")
+    p.add_argument("--sweeps", nargs="*", metavar="DIR", help="sweep result folders to draw (default: reports/sweeps/*)")
+    p.add_argument("--no-perf", action="store_true", help="skip the quick throughput measurement")
+    p.add_argument("--no-movies", action="store_true", help="frame strips only, no MP4")
     p.set_defaults(func=cmd_report)
 
     args = parser.parse_args(argv)

@@ -17,7 +17,12 @@ VARIANTS = ("numba",)
 
 
 def missing(effects) -> list[str]:
-    return [e.name for e in effects if e.name not in COMPILED and e.name not in PAIRLESS]
+    return missing_types([e.name for e in effects])
+
+
+def missing_types(names: list[str]) -> list[str]:
+    """The effect names (case ``effects[].type``) this variant has no implementation of."""
+    return [n for n in names if n not in COMPILED and n not in PAIRLESS]
 
 
 def adapt(effects, info, fallback: bool) -> tuple[list, dict[str, str]]:

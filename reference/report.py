@@ -1,0 +1,436 @@
+"""The report: run every case, draw every figure, write ``index.html`` (and ``how_it_works.html``).
+
+``run_report`` runs the cases (coarse or fine tier) on a process pool with a progress bar, each with the
+fastest variant that passes it: the numba variant where every effect of the case has a compiled twin
+(equivalent to the reference to rtol 1e-10, tests/test_variants.py), the reference otherwise; a case
+whose numba run fails its gates is run again with the reference and both verdicts are recorded.
+``build_report`` draws the page from saved run directories only, so ``--from-results`` needs no
+simulation. The page is rendered from Jinja2 templates in ``reference/templates``.
+
+Regressions: each build writes ``summary.json`` (every metric, wall time and particle-steps per second,
+with the provenance) beside the page; the next build in the same folder compares with it (or with
+``--compare FILE``) and flags at the top of the page every metric whose relative change exceeds
+``METRIC_CHANGE`` (or whose verdict flipped) and every run slower by more than ``TIME_CHANGE``.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import shutil
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+METRIC_CHANGE = 0.10  # relative change of a metric value flagged as a regression candidate
+TIME_CHANGE = 0.25  # wall time growth flagged (these machines are shared and noisy: be generous)
+REPO = Path(__file__).resolve().parent.parent
+
+
+# ----------------------------------------------------------------------------------------- running
+
+def choose_variant(case) -> str:
+    """'numba' where every effect of the case has a compiled twin, else 'reference'."""
+    from variants.numba import missing_types
+
+    return "numba" if not missing_types([e["type"] for e in case["effects"]]) else "reference"
+
+
+def _run_case(name: str, tier: str, out: str, variant: str) -> dict:
+    from .case import load_case
+    from .run import run_case
+
+    case = load_case(name, tier=tier)
+    r = run_case(case, Path(out) / name, variant=variant, progress=False)
+    if not r["passed"] and variant != "reference":  # the fastest variant did not pass: the reference decides
+        first = {"variant": variant, "passed": False, "metrics": r["metrics"], "wall_seconds": r["wall_seconds"]}
+        r = run_case(case, Path(out) / name, variant="reference", progress=False)
+        r["first_attempt"] = first
+        from .output import write_json
+
+        write_json(Path(out) / name / "metrics.json", r)
+    return r
+
+
+def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = None) -> list[dict]:
+    """Run ``names`` on ``jobs`` processes with a progress bar (case running, cases left)."""
+    from tqdm import tqdm
+
+    from .case import load_case
+
+    cases = {n: load_case(n, tier=tier) for n in names}  # bad input is refused before anything runs
+    variants = {n: choose_variant(c) for n, c in cases.items()}
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(names)))
+    order = sorted(names, key=lambda n: (-cases[n].dim, cases[n]["boundary"] is None))  # long ones first
+    results = {}
+    bar = tqdm(total=len(order), desc=f"report ({tier})", unit="case", file=sys.stderr, dynamic_ncols=True,
+               mininterval=1.0)
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        pending = {pool.submit(_run_case, n, tier, str(runs_dir), variants[n]): n for n in order}
+        while pending:
+            running = [pending[f] for f in pending if f.running()]
+            bar.set_postfix_str(f"running: {', '.join(running) or '-'}")
+            done, _ = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
+            for f in done:
+                n = pending.pop(f)
+                results[n] = f.result()
+                r = results[n]
+                bar.write(f"  {n} [{r['variant']}]: {'passed' if r['passed'] else 'FAILED'} ({r['wall_seconds']:.1f} s)",
+                          file=sys.stderr)
+                bar.update(1)
+    bar.close()
+    return [results[n] for n in names]
+
+
+def report_cases() -> list[str]:
+    """Every case with a validation table (canonical, control, stability, eulerian)."""
+    from .case import available_cases, read_toml
+
+    return [p.stem for p in available_cases() if "validation" in read_toml(p)]
+
+
+# --------------------------------------------------------------------------------------- provenance
+
+def provenance(tier: str, results: list[dict]) -> dict:
+    from .output import git_commit, library_versions
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+
+    return {"commit": git_commit(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "tier": tier, "versions": library_versions(), "cpu": cpu, "cpu_count": os.cpu_count(),
+            "numba_threads": numba.config.NUMBA_NUM_THREADS, "python": platform.python_version(),
+            "platform": platform.platform(), "runs_commits": sorted({r.get("git_commit", "?") for r in results})}
+
+
+# -------------------------------------------------------------------------------------- regressions
+
+def summarise(results: list[dict], prov: dict, perf: dict | None) -> dict:
+    return {"provenance": prov, "thresholds": {"metric_change": METRIC_CHANGE, "time_change": TIME_CHANGE},
+            "cases": {r["case"]: {"variant": r["variant"], "passed": r["passed"], "wall_seconds": r["wall_seconds"],
+                                  "particle_steps_per_second": r["particle_steps_per_second"],
+                                  "metrics": {k: {"value": m["value"], "passed": m["passed"]} for k, m in r["metrics"].items()}}
+                      for r in results},
+            "performance": perf or {}}
+
+
+def regressions(current: dict, previous: dict | None) -> list[dict]:
+    """Changes beyond the thresholds between two summaries: verdict flips, metric changes, slowdowns."""
+    if not previous:
+        return []
+    flags = []
+    for case, cur in current["cases"].items():
+        prev = previous.get("cases", {}).get(case)
+        if prev is None:
+            continue
+        for name, m in cur["metrics"].items():
+            p = prev["metrics"].get(name)
+            if p is None or m["value"] is None or p["value"] is None:
+                continue
+            if p["passed"] is not None and m["passed"] is not None and p["passed"] != m["passed"]:
+                flags.append({"case": case, "what": name, "previous": p["value"], "current": m["value"],
+                              "change": "now passes" if m["passed"] else "now FAILS", "severity": "fail" if not m["passed"] else "info"})
+                continue
+            scale = max(abs(p["value"]), 1e-12)
+            rel = (m["value"] - p["value"]) / scale
+            if abs(rel) > METRIC_CHANGE and abs(m["value"] - p["value"]) > 1e-9:
+                flags.append({"case": case, "what": name, "previous": p["value"], "current": m["value"],
+                              "change": f"{rel:+.1%}", "severity": "warn"})
+        if prev.get("wall_seconds") and cur["wall_seconds"] > (1 + TIME_CHANGE) * prev["wall_seconds"]:
+            flags.append({"case": case, "what": "wall time (s)", "previous": prev["wall_seconds"], "current": cur["wall_seconds"],
+                          "change": f"{cur['wall_seconds'] / prev['wall_seconds'] - 1:+.0%}" + ("" if cur["variant"] == prev["variant"]
+                                                                                           else f" ({prev['variant']} -> {cur['variant']})"),
+                          "severity": "warn"})
+    pc, pp = current.get("performance", {}).get("rows", []), previous.get("performance", {}).get("rows", [])
+    old = {(r["label"], r["implementation"], r["threads"]): r for r in pp}
+    for r in pc:
+        o = old.get((r["label"], r["implementation"], r["threads"]))
+        if o and r["step_seconds"] > (1 + TIME_CHANGE) * o["step_seconds"]:
+            flags.append({"case": f"throughput {r['label']}", "what": f"{r['implementation']} {r['threads']} thread(s) step (s)",
+                          "previous": o["step_seconds"], "current": r["step_seconds"],
+                          "change": f"{r['step_seconds'] / o['step_seconds'] - 1:+.0%}", "severity": "warn"})
+    return flags
+
+
+# -------------------------------------------------------------------------------------- performance
+
+PERF_SIZES = {"2d_1k": ("dam_break_2d", 0.05715 / 16), "2d_4k": ("dam_break_2d", 0.05715 / 32),
+              "2d_16k": ("dam_break_2d", 0.05715 / 64), "3d_2k": ("dam_break_3d", 0.05715 / 10),
+              "3d_8k": ("dam_break_3d", 0.05715 / 16)}
+FULL_SIZES = {**PERF_SIZES, "2d_50k": ("dam_break_2d", 0.05715 / 158), "2d_100k": ("dam_break_2d", 0.05715 / 224),
+              "3d_30k": ("dam_break_3d", 0.05715 / 24.6), "3d_50k": ("dam_break_3d", 0.05715 / 29.8)}
+
+
+def measure_throughput(sizes: dict | None = None, steps: int = 3, threads: tuple = (1, 2)) -> dict:
+    """Median step time of the reference and numba (1 and 2 threads) on the dam break at each size;
+    compilation and the first neighbour search outside the timing. Same run, same machine: the ratios
+    are what to read (these machines are shared)."""
+    import numba
+    import numpy as np
+
+    from .build import build
+    from .case import load_case
+
+    rows = []
+    sizes = sizes or PERF_SIZES
+    for label, (name, dx) in sizes.items():
+        for impl, nthreads in [("reference", 1)] + [("numba", t) for t in threads if t <= numba.config.NUMBA_NUM_THREADS]:
+            numba.set_num_threads(nthreads)
+            sim = build(load_case(name, tier="coarse", overrides={"sph.spacing": dx}), impl)
+            sim.step(1.0)
+            times = []
+            for _ in range(steps):
+                t0 = time.perf_counter()
+                sim.step(1.0)
+                times.append(time.perf_counter() - t0)
+            step = float(np.median(times))
+            rows.append({"label": label, "case": name, "dimension": sim.case.dim, "n_fluid": int(sim.state.n_fluid),
+                         "implementation": impl, "threads": nthreads, "step_seconds": step,
+                         "fluid_particle_steps_per_second": sim.state.n_fluid / step})
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    ref = {r["label"]: r["step_seconds"] for r in rows if r["implementation"] == "reference"}
+    for r in rows:
+        r["speedup_vs_reference"] = ref[r["label"]] / r["step_seconds"]
+    return {"rows": rows, "steps": steps}
+
+
+def scaling_figure(perf: dict, out: Path) -> Path:
+    """Fluid-particle-steps per second against fluid particle count, per implementation, 2D and 3D."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, dim in zip(axes, (2, 3)):
+        rows = [r for r in perf["rows"] if r["dimension"] == dim]
+        for impl, thr in sorted({(r["implementation"], r["threads"]) for r in rows}):
+            sel = sorted((r for r in rows if r["implementation"] == impl and r["threads"] == thr), key=lambda r: r["n_fluid"])
+            ax.plot([r["n_fluid"] for r in sel], [r["fluid_particle_steps_per_second"] for r in sel], "o-",
+                    label=f"{impl}, {thr} thread{'s' if thr > 1 else ''}")
+        for r in perf.get("peer_rows", []):
+            if r["dimension"] == dim:
+                ax.plot(r["n_fluid"], r["fluid_particle_steps_per_second"], "k*", ms=10,
+                        label=f"SPlisHSPlasH WCSPH, {r['threads']} thread(s)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("fluid particles")
+        ax.set_ylabel("fluid-particle-steps per second")
+        ax.set_title(f"{dim}D dam break: throughput against size", fontsize=10)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+        else:
+            ax.text(0.5, 0.5, f"no {dim}D size measured", transform=ax.transAxes, ha="center")
+    fig.tight_layout()
+    path = out / "scaling.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------------------------- building
+
+def _rel(path: Path, out: Path) -> str:
+    return os.path.relpath(Path(path).resolve(), Path(out).resolve())
+
+
+def _load_runs(runs_dir: Path) -> list[tuple[Path, dict, dict]]:
+    import tomllib
+
+    out = []
+    for d in sorted(Path(runs_dir).iterdir()) if Path(runs_dir).exists() else []:
+        if (d / "metrics.json").exists() and (d / "case.toml").exists():
+            out.append((d, json.loads((d / "metrics.json").read_text()), tomllib.loads((d / "case.toml").read_text())))
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _tol(t) -> str:
+    if not t:
+        return ""
+    parts = []
+    if t.get("min") is not None:
+        parts.append(f">= {t['min']:.4g}")
+    if t.get("max") is not None:
+        parts.append(f"<= {t['max']:.4g}")
+    return ", ".join(parts)
+
+
+def load_sweeps(dirs: list[Path]) -> list[dict]:
+    pts = []
+    for d in dirs:
+        f = Path(d) / "sweep.json"
+        if f.exists():
+            pts += json.loads(f.read_text())["points"]
+    return pts
+
+
+def control_section(runs: list, out: Path) -> dict:
+    """Reeb graph and RBF slice figures (skeletons rebuilt from the saved cases), the agreement table."""
+    from .case import load_case
+    from .control_figures import agreement_rows, control_skeletons, rbf_slice_figure, reeb_figure
+
+    names = [m["case"] for _, m, c in runs if c.get("case", {}).get("group") == "control"]
+    rows = [row for _, m, c in runs if c.get("case", {}).get("group") == "control" for row in agreement_rows(m)]
+    figures = []
+    pick = [n for n in ("sphere_keyframe_2d", "letters_path_2d", "hand_smoke_3d") if n in names]
+    if pick:
+        reeb, rbf = [], []
+        for n in pick:
+            tier = next(m["tier"] for _, m, _ in runs if m["case"] == n)
+            case, eff = control_skeletons(n, tier)
+            sk, dim = eff.skeletons[-1], case.dim
+            reeb.append((f"{n}: last keyframe ({sk.target.name})", sk, dim))
+            rbf.append((f"{n}: fitted RBF density" + (" (plane y = centre)" if dim == 3 else ""), sk, dim,
+                        case["fluid"]["rest_density"]))
+        figures.append((reeb_figure(reeb, out / "control_reeb_graphs.png"),
+                        "Targets (voxels, grey), their Reeb graphs (arcs grey; critical nodes marked) and the skeletal "
+                        "particles placed on nodes, arcs and contours. 3D targets projected on x-z."))
+        figures.append((rbf_slice_figure(rbf, out / "control_rbf_slices.png"),
+                        "Fitted RBF density of the skeletal particles (ridge + GCV, positive weights by SLSQP) "
+                        "against the target boundary (red); dashed: half the rest density."))
+    del load_case
+    return {"figures": figures, "agreement": rows}
+
+
+def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
+                 sweeps: list[Path] | None = None, movies: bool = True) -> Path:
+    """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json."""
+    from jinja2 import Environment, FileSystemLoader, select_autoescape
+
+    from .figures import validation_figures
+    from .output import write_json
+    from .renders import control_renders, render_available
+    from .sweep import cheapest_passing, pareto_figures
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = _load_runs(runs_dir)
+    results = [m for _, m, _ in runs]
+    t0 = time.perf_counter()
+    figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": []}
+    captions = {"hydrostatic_pressure": "Hydrostatic pressure against p = rho0 g (H - y), 2D and 3D.",
+                "dam_break": "Dam-break surge front (raw and with the fitted time shift) and residual height against "
+                             "Martin & Moyce 1952, 2D and 3D.",
+                "channel_flows": "Poiseuille and Couette profiles: SPH and py-pde against the Morris 1997 series.",
+                "diffusion": "Diffusion of a Gaussian: particles and py-pde grid against the exact solution.",
+                "advection": "Advection: py-pde grids against particles, with mass and peak loss.",
+                "taylor_green": "Taylor-Green vortex: maximum speed and kinetic-energy decay against the exact rate.",
+                "control_shapes": "Control runs: final fluid against the last keyframe's target, and IoU over time "
+                                  "(dashed: the same case without control)."}
+    for f in validation_figures(runs_dir, out):
+        figs["validation" if f.stem != "control_shapes" else "control"].append((f, captions.get(f.stem, f.stem)))
+    control = control_section(runs, out)
+    figs["control"] += control["figures"]
+    renders_ok = render_available()
+    videos = []
+    for path, caption in control_renders(runs_dir, out, movies=movies):
+        (videos if path.suffix == ".mp4" else figs["renders"]).append((path, caption))
+    sweep_pts = load_sweeps(sweeps or [])
+    cheapest = []
+    if sweep_pts:
+        for f in pareto_figures(sweep_pts, out):
+            figs["sweeps"].append((f, f"{f.stem[len('pareto_'):]}: worst metric / tolerance against wall time; "
+                                      "red: non-dominated configurations."))
+        for (case, t), best in sorted(cheapest_passing(sweep_pts).items()):
+            cheapest.append({"case": case, "tier": t, "variant": best["variant"] if best else "none passes",
+                             "options": json.dumps(best["overrides"]) if best else "",
+                             "wall_seconds": best["wall_seconds"] if best else None,
+                             "worst_ratio": best.get("worst_ratio") if best else None,
+                             "commit": (best or {}).get("commit", "")[:12],
+                             "points": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t),
+                             "passing": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t and p.get("passed"))})
+    if perf and perf.get("rows"):
+        figs["performance"].append((scaling_figure(perf, out), "Throughput (fluid-particle-steps per second) "
+                                    "against fluid particle count, dam break; same run, same machine."))
+    prov = provenance(tier, results)
+    summary = summarise(results, prov, perf)
+    flags = regressions(summary, previous)
+
+    groups = {"canonical": [], "control": [], "eulerian": [], "stability": []}
+    for d, m, c in runs:
+        g = c.get("case", {}).get("group", "canonical")
+        rows = [{"metric": k, "value": _fmt(v["value"]), "tolerance": _tol(v["tolerance"]),
+                 "result": {True: "pass", False: "FAIL", None: "info"}[v["passed"]]} for k, v in m["metrics"].items()]
+        links = {"run": _rel(d, out), "case.toml": _rel(d / "case.toml", out), "metrics.json": _rel(d / "metrics.json", out)}
+        if (d / "series.pvd").exists():
+            links["series.pvd"] = _rel(d / "series.pvd", out)
+        groups.setdefault(g, []).append({
+            "case": m["case"], "description": c.get("case", {}).get("description", ""), "variant": m["variant"],
+            "passed": m["passed"], "rows": rows, "links": links, "wall": f"{m['wall_seconds']:.1f}",
+            "n_fluid": m["n_fluid"], "pss": f"{m['particle_steps_per_second']:.3g}",
+            "first_attempt": m.get("first_attempt", {}).get("variant")})
+    control_overhead = [{"case": m["case"], "variant": m["variant"], "share": m["metrics"]["control_overhead"]["value"]}
+                        for _, m, _ in runs if "control_overhead" in m["metrics"]]
+    env = Environment(loader=FileSystemLoader(Path(__file__).parent / "templates"), autoescape=select_autoescape())
+    env.filters["fmt"] = _fmt
+    ctx = {"prov": prov, "groups": groups, "figs": {k: [(_rel(p, out), c) for p, c in v] for k, v in figs.items()},
+           "videos": [(_rel(p, out), c) for p, c in videos], "agreement": control["agreement"], "cheapest": cheapest,
+           "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
+           "control_overhead": control_overhead, "thresholds": summary["thresholds"],
+           "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
+           "sweep_commits": sorted({p.get("commit", "")[:12] for p in sweep_pts})}
+    (out / "index.html").write_text(env.get_template("report.html.j2").render(**ctx))
+    from .teaching import how_it_works
+
+    teach = how_it_works(out)
+    (out / "how_it_works.html").write_text(env.get_template("how_it_works.html.j2").render(
+        prov=prov, stages=[{**s, "figure": _rel(s["figure"], out), "module_link": _rel(REPO / s["module"], out)}
+                           for s in teach]))
+    summary["build_seconds"] = time.perf_counter() - t0
+    write_json(out / "summary.json", summary)
+    return out / "index.html"
+
+
+def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int | None = None,
+               from_results: Path | None = None, compare: Path | None = None, sweeps: list[Path] | None = None,
+               perf: bool = True, movies: bool = True) -> int:
+    """`skelsph report`: run (unless ``from_results``) and build the page; exit 0 if every case passes."""
+    out = Path(out)
+    previous_file = Path(compare) if compare else out / "summary.json"
+    previous = json.loads(previous_file.read_text()) if previous_file.exists() else None
+    out.mkdir(parents=True, exist_ok=True)
+    if previous is not None and previous_file.resolve() != (out / "previous_summary.json").resolve():
+        shutil.copy(previous_file, out / "previous_summary.json")
+    t0 = time.perf_counter()
+    if from_results:
+        runs_dir = Path(from_results)
+        measured = (previous or {}).get("performance") if previous else None
+    else:
+        runs_dir = out / "runs"
+        run_cases(cases or report_cases(), tier, runs_dir, jobs)
+        measured = None
+    if perf and not from_results:
+        print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
+        measured = measure_throughput()
+    page = build_report(runs_dir, out, tier, previous, measured, sweeps if sweeps is not None else default_sweeps(), movies)
+    summary = json.loads((out / "summary.json").read_text())
+    failed = [c for c, r in summary["cases"].items() if not r["passed"]]
+    print(f"report: {len(summary['cases'])} cases, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''}; "
+          f"{page} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0 if not failed else 1
+
+
+def default_sweeps() -> list[Path]:
+    """The saved sweeps shipped with the repository (reports/sweeps/*), measured at the commit they record."""
+    return sorted(p.parent for p in (REPO / "reports" / "sweeps").glob("*/sweep.json"))

@@ -1,0 +1,114 @@
+"""The report page: built from a small set of saved runs, every image, video and link it references
+exists; in headless Chromium no image fails to load; regressions between two summaries are flagged."""
+
+import json
+import os
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from reference.case import load_case
+from reference.report import build_report, measure_throughput, regressions
+from reference.run import run_case
+
+SMALL = {  # short runs: the page needs saved results, not passing ones
+    "free_fall": {},
+    "hydrostatic_column_2d": {"time.end": 0.05, "time.output_interval": 0.025},
+    "sphere_keyframe_2d": {"time.end": 0.3, "time.output_interval": 0.1, "time.observe_interval": 0.1},
+}
+
+
+class _Refs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        for key in ("src", "href"):
+            if a.get(key):
+                self.refs.append((tag, a[key]))
+
+
+def _local_refs(page: Path) -> list[tuple[str, str]]:
+    p = _Refs()
+    p.feed(page.read_text())
+    return [(t, r) for t, r in p.refs if not r.startswith(("http:", "https:", "#", "mailto:"))]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    runs = root / "out" / "runs"
+    for name, overrides in SMALL.items():
+        run_case(load_case(name, tier="coarse", overrides=overrides), runs / name, progress=False)
+    perf = measure_throughput({"2d_1k": ("dam_break_2d", 0.05715 / 16)}, steps=1, threads=(1,))
+    page = build_report(runs, root / "out", "coarse", previous=None, perf=perf, sweeps=[], movies=True)
+    return page
+
+
+def test_every_reference_exists(report):
+    out = report.parent
+    assert (out / "how_it_works.html").exists()
+    for page in (report, out / "how_it_works.html"):
+        refs = _local_refs(page)
+        assert refs, f"{page.name} references nothing"
+        missing = [r for _, r in refs if not (out / r.split("#")[0]).exists()]
+        assert not missing, f"{page.name}: missing {missing}"
+    index_refs = dict((r, t) for t, r in _local_refs(report))
+    assert any(r.endswith(".mp4") for r in index_refs), "no movie on the page"
+    assert "sphere_keyframe_2d_strip.png" in index_refs and "control_reeb_graphs.png" in index_refs
+    assert "scaling.png" in index_refs and "hydrostatic_pressure.png" in index_refs
+    for case in SMALL:  # each run's directory, resolved case and metrics are linked
+        assert f"runs/{case}/metrics.json" in index_refs and f"runs/{case}/case.toml" in index_refs
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["cases"]) == set(SMALL) and summary["provenance"]["tier"] == "coarse"
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no chromium on this machine (.ci/run installs the Debian package)")
+def test_page_loads_in_headless_chromium(report, tmp_path):
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--no-first-run", "--allow-file-access-from-files",
+             f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000"]
+    url = report.resolve().as_uri()
+    env = {**os.environ, "DBUS_SESSION_BUS_ADDRESS": "/dev/null"}
+    dom = subprocess.run([_chromium(), *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180, env=env)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert 'data-broken-images="0"' in dom.stdout, "an image failed to load (or the load handler never ran)"
+    n_images = int(dom.stdout.split('data-images="')[1].split('"')[0])
+    assert n_images == sum(t == "img" for t, _ in _local_refs(report)) >= 5
+    shot = tmp_path / "page.png"
+    r = subprocess.run([_chromium(), *flags, "--window-size=1300,4000", "--hide-scrollbars", f"--screenshot={shot}", url],
+                       capture_output=True, text=True, timeout=180, env=env)
+    assert r.returncode == 0 and shot.exists(), r.stderr[-2000:]
+    import matplotlib.image
+
+    img = matplotlib.image.imread(shot)
+    assert img.shape[0] == 4000 and img.std() > 0.05, "the screenshot is blank"
+
+
+def _summary(value, passed=True, wall=10.0):
+    return {"cases": {"c": {"variant": "numba", "passed": passed, "wall_seconds": wall,
+                            "metrics": {"err": {"value": value, "passed": passed}}}},
+            "performance": {"rows": []}, "provenance": {"commit": "x", "date": "d"}}
+
+
+def test_regressions_flag_changes_beyond_the_thresholds():
+    assert regressions(_summary(1.0), None) == []
+    assert regressions(_summary(1.05), _summary(1.0)) == []  # 5 %: below the 10 % threshold
+    flags = regressions(_summary(1.2), _summary(1.0))
+    assert [f["what"] for f in flags] == ["err"] and flags[0]["change"] == "+20.0%"
+    flags = regressions(_summary(1.0, passed=False), _summary(1.0))
+    assert flags[0]["change"] == "now FAILS" and flags[0]["severity"] == "fail"
+    flags = regressions(_summary(1.0, wall=14.0), _summary(1.0, wall=10.0))
+    assert [f["what"] for f in flags] == ["wall time (s)"]

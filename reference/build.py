@@ -315,12 +315,13 @@ def _check_targets_in_domain(case: Case, control) -> None:
                             f"leave the domain {lo.tolist()}..{hi.tolist()} m")
 
 
-VARIANT_NAMES = ("reference", "numba")
+VARIANT_NAMES = ("reference", "numba", "numba_fastmath")
 
 
 def build(case: Case, variant: str = "reference", fallback: bool = False) -> Simulation:
-    """A ready-to-run Simulation of ``case`` with the given variant: 'reference', or 'numba'
-    (variants.numba). ``fallback`` lets the reference run the effects a variant lacks."""
+    """A ready-to-run Simulation of ``case`` with the given variant: 'reference', 'numba'
+    (variants.numba) or 'numba_fastmath' (the same compiled with fastmath, variants.numba_fastmath).
+    ``fallback`` lets the reference run the effects a variant lacks."""
     from .validators import VALIDATORS
 
     if variant not in VARIANT_NAMES:
@@ -350,13 +351,14 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
             reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
             raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None
     context_class, implementations = StepContext, {e.name: "reference" for e in effects}
-    if variant == "numba":
-        from variants import numba as numba_variant
+    if variant != "reference":
+        import importlib
 
+        numba_variant = importlib.import_module(f"variants.{variant}")
         lacking = numba_variant.missing(effects)
         if lacking and not fallback:
             raise CaseError(case.file, f"effects.{lacking[0]}", lacking[0],
-                            f"the numba variant has no implementation of {', '.join(lacking)}; "
+                            f"the {variant} variant has no implementation of {', '.join(lacking)}; "
                             "run with --fallback to let the reference run it (recorded in metrics.json)")
         effects, implementations = numba_variant.adapt(effects, info, fallback)
         context_class = numba_variant.NumbaStepContext

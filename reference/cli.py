@@ -147,8 +147,19 @@ def cmd_sweep(args) -> int:
     variants = [v for v in args.variants.split(",") if v]
     pts = points(args.cases, [t for t in args.tier.split(",") if t], variants, options)  # every point's case is checked first
     out = Path(args.out)
-    executor, closer = make_executor(args.executor, args.jobs)
     import os
+
+    if args.tabulate:
+        from .sweep import collect
+
+        results = collect(out, args.cases)
+        for (case, tier), best in cheapest_passing(results).items():
+            print(f"cheapest passing {case} ({tier}): " + ("none" if best is None else
+                  f"{best['variant']} {json.dumps(best['overrides'])} ({best['wall_seconds']:.1f} s)"))
+        pareto_figures(results, out)
+        print(f"sweep table (finished points only) written to {out / 'sweep.csv'}")
+        return 0
+    executor, closer = make_executor(args.executor, args.jobs)
 
     jobs = args.jobs or os.cpu_count() or 1
     threads = args.threads or (max(1, (os.cpu_count() or 1) // jobs) if args.executor == "local" else 1)
@@ -184,6 +195,23 @@ def cmd_report(args) -> int:
                       from_results=Path(args.from_results) if args.from_results else None,
                       compare=Path(args.compare) if args.compare else None, sweeps=sweeps,
                       perf=not args.no_perf, movies=not args.no_movies)
+
+
+def cmd_throughput(args) -> int:
+    from .output import write_json
+    from .report import FULL_SIZES, PERF_SIZES, measure_throughput, scaling_figure
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    perf = measure_throughput(FULL_SIZES if args.full else PERF_SIZES, steps=args.steps)
+    write_json(out / "throughput.json", perf)
+    scaling_figure(perf, out)
+    print(f"{'size':8s} {'n_fluid':>8s} {'impl':10s} {'thr':>3s} {'step s':>9s} {'fps/s':>9s} {'x ref':>6s}")
+    for r in perf["rows"]:
+        print(f"{r['label']:8s} {r['n_fluid']:8d} {r['implementation']:10s} {r['threads']:3d} {r['step_seconds']:9.4f} "
+              f"{r['fluid_particle_steps_per_second']:9.3g} {r['speedup_vs_reference']:6.2f}")
+    print(f"throughput written to {out / 'throughput.json'} and {out / 'scaling.png'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -228,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, help="local processes (default: one per core)")
     p.add_argument("--threads", type=int, help="numba threads per point (default: cores / jobs; dask: 1)")
     p.add_argument("--out", default="runs/sweep")
+    p.add_argument("--tabulate", action="store_true", help="run nothing: table and figures of every finished point saved in --out (any code version)")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("cases", help="list the cases")
@@ -247,6 +276,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-perf", action="store_true", help="skip the quick throughput measurement")
     p.add_argument("--no-movies", action="store_true", help="frame strips only, no MP4")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("throughput", help="step time of reference and numba on the dam break at several sizes, and the scaling figure")
+    p.add_argument("--full", action="store_true", help="up to 2D 100k and 3D 50k fluid particles (minutes)")
+    p.add_argument("--steps", type=int, default=3, help="timed steps per point (median)")
+    p.add_argument("--out", default="runs/throughput")
+    p.set_defaults(func=cmd_throughput)
 
     args = parser.parse_args(argv)
     try:

@@ -102,7 +102,9 @@ def control_figure(runs: list[Path], out: Path) -> Path:
     from .control.targets import make_target
     from .control.voxels import voxelise
 
-    fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 7.6), squeeze=False)
+    has_unc = [bool((_load(r)[0].get("validator_info") or {}).get("uncontrolled")) for r in runs]
+    rows = 3 if any(has_unc) else 2
+    fig, axes = plt.subplots(rows, len(runs), figsize=(4.2 * len(runs), 3.8 * rows), squeeze=False)
     for col, run in enumerate(runs):
         metrics, case = _load(run)
         st = load_state(run / "state.npz")
@@ -142,6 +144,22 @@ def control_figure(runs: list[Path], out: Path) -> Path:
         ax2.set_ylabel("IoU with the last keyframe")
         ax2.set_ylim(0, 1)
         ax2.legend(fontsize=8)
+        if rows == 3:
+            ax3 = axes[2][col]
+            unc = (metrics.get("validator_info") or {}).get("uncontrolled")
+            if unc:
+                up = np.array(unc["position"])
+                ax3.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
+                ax3.plot(up[:, a], up[:, b], ".", ms=1.5, color="tab:red", label="fluid, no control")
+                ax3.set_aspect("equal")
+                ax3.set_xlim(ax.get_xlim())
+                ax3.set_ylim(ax.get_ylim())
+                ax3.set_xlabel("x (m)")
+                ax3.set_ylabel("y (m)" if dim == 2 else "z (m)")
+                ax3.set_title(f"the same case without control, t = {unc['time']:.2f} s", fontsize=10)
+                ax3.legend(fontsize=7, loc="best")
+            else:
+                ax3.set_axis_off()
     fig.tight_layout()
     path = out / "control_shapes.png"
     fig.savefig(path)

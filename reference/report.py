@@ -32,19 +32,41 @@ REPO = Path(__file__).resolve().parent.parent
 
 # ----------------------------------------------------------------------------------------- running
 
-def choose_variant(case) -> str:
-    """'numba' where every effect of the case has a compiled twin, else 'reference'."""
-    from variants.numba import missing_types
+def choose_variant(case, sweep_points: list[dict] | None = None) -> tuple[str, bool]:
+    """(variant, fallback) to run ``case`` with.
 
-    return "numba" if not missing_types([e["type"] for e in case["effects"]]) else "reference"
+    1. If a saved sweep ran this exact configuration (same resolved case hash), the fastest variant that
+       passed it there (e.g. the sphere keyframes: numba + fallback is faster but fails their
+       control-overhead gate, since the rest of the step got faster; the reference passes).
+    2. Otherwise numba where at least one of the case's effects has a compiled twin (the others, e.g.
+       the control force, then run the reference's code: fallback, recorded per effect in metrics.json
+       ``implementations``); the reference where none has (nothing to gain)."""
+    from variants.numba import COMPILED, missing_types
+
+    from .sweep import parse_variant
+
+    same = [p for p in sweep_points or [] if p.get("case_hash") == case.hash and p.get("status") == "ok"]
+    passing = [p for p in same if p.get("passed")]
+    if passing:
+        return parse_variant(min(passing, key=lambda p: p["wall_seconds"])["variant"])
+    types = [e["type"] for e in case["effects"]]
+    if not missing_types(types):
+        return "numba", False
+    if any(t in COMPILED for t in types):
+        return "numba", True
+    return "reference", False
 
 
-def _run_case(name: str, tier: str, out: str, variant: str) -> dict:
+def _run_case(name: str, tier: str, out: str, variant: tuple[str, bool], threads: int) -> dict:
+    import numba
+
     from .case import load_case
     from .run import run_case
 
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # parallel cases share the cores
     case = load_case(name, tier=tier)
-    r = run_case(case, Path(out) / name, variant=variant, progress=False)
+    variant, fallback = variant
+    r = run_case(case, Path(out) / name, variant=variant, progress=False, fallback=fallback)
     if not r["passed"] and variant != "reference":  # the fastest variant did not pass: the reference decides
         first = {"variant": variant, "passed": False, "metrics": r["metrics"], "wall_seconds": r["wall_seconds"]}
         r = run_case(case, Path(out) / name, variant="reference", progress=False)
@@ -55,22 +77,24 @@ def _run_case(name: str, tier: str, out: str, variant: str) -> dict:
     return r
 
 
-def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = None) -> list[dict]:
+def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = None,
+              sweep_points: list[dict] | None = None) -> list[dict]:
     """Run ``names`` on ``jobs`` processes with a progress bar (case running, cases left)."""
     from tqdm import tqdm
 
     from .case import load_case
 
     cases = {n: load_case(n, tier=tier) for n in names}  # bad input is refused before anything runs
-    variants = {n: choose_variant(c) for n, c in cases.items()}
+    variants = {n: choose_variant(c, sweep_points) for n, c in cases.items()}
     runs_dir.mkdir(parents=True, exist_ok=True)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(names)))
     order = sorted(names, key=lambda n: (-cases[n].dim, cases[n]["boundary"] is None))  # long ones first
     results = {}
     bar = tqdm(total=len(order), desc=f"report ({tier})", unit="case", file=sys.stderr, dynamic_ncols=True,
                mininterval=1.0)
+    threads = max(1, (os.cpu_count() or 1) // jobs)
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        pending = {pool.submit(_run_case, n, tier, str(runs_dir), variants[n]): n for n in order}
+        pending = {pool.submit(_run_case, n, tier, str(runs_dir), variants[n], threads): n for n in order}
         while pending:
             running = [pending[f] for f in pending if f.running()]
             bar.set_postfix_str(f"running: {', '.join(running) or '-'}")
@@ -79,7 +103,9 @@ def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = No
                 n = pending.pop(f)
                 results[n] = f.result()
                 r = results[n]
-                bar.write(f"  {n} [{r['variant']}]: {'passed' if r['passed'] else 'FAILED'} ({r['wall_seconds']:.1f} s)",
+                impl = sorted(set((r.get("implementations") or {}).values()))
+                bar.write(f"  {n} [{r['variant']}{' + reference' if r['variant'] != 'reference' and 'reference' in impl else ''}]: "
+                          f"{'passed' if r['passed'] else 'FAILED'} ({r['wall_seconds']:.1f} s)",
                           file=sys.stderr)
                 bar.update(1)
     bar.close()
@@ -379,7 +405,9 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
             "case": m["case"], "description": c.get("case", {}).get("description", ""), "variant": m["variant"],
             "passed": m["passed"], "rows": rows, "links": links, "wall": f"{m['wall_seconds']:.1f}",
             "n_fluid": m["n_fluid"], "pss": f"{m['particle_steps_per_second']:.3g}",
-            "first_attempt": m.get("first_attempt", {}).get("variant")})
+            "first_attempt": m.get("first_attempt", {}).get("variant"),
+            "by_reference": [e for e, impl in (m.get("implementations") or {}).items() if impl == "reference"]
+            if m["variant"] != "reference" else []})
     control_overhead = [{"case": m["case"], "variant": m["variant"], "share": m["metrics"]["control_overhead"]["value"]}
                         for _, m, _ in runs if "control_overhead" in m["metrics"]]
     env = Environment(loader=FileSystemLoader(Path(__file__).parent / "templates"), autoescape=select_autoescape())
@@ -418,7 +446,8 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         measured = (previous or {}).get("performance") if previous else None
     else:
         runs_dir = out / "runs"
-        run_cases(cases or report_cases(), tier, runs_dir, jobs)
+        sweeps = sweeps if sweeps is not None else default_sweeps()
+        run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
         measured = None
     if perf and not from_results:
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)

@@ -55,7 +55,7 @@ def code_version() -> str:
     return commit if not diff else f"{commit}+{hashlib.sha256(diff).hexdigest()[:12]}"
 
 
-VARIANT_SPECS = ("reference", "numba", "numba+fallback")
+VARIANT_SPECS = ("reference", "numba", "numba+fallback", "numba_fastmath", "numba_fastmath+fallback")
 
 
 def parse_variant(spec: str) -> tuple[str, bool]:
@@ -140,9 +140,10 @@ def make_executor(spec: str, jobs: int | None) -> tuple[Executor, object]:
     return pool, pool
 
 
-def run_sweep(pts: list[dict], out: str | Path, executor: Executor, threads: int | None = None) -> list[dict]:
+def run_sweep(pts: list[dict], out: str | Path, executor: Executor | None, threads: int | None = None) -> list[dict]:
     """Run the points not yet done (reusing finished result.json files) and write sweep.csv/json.
-    ``threads``: numba threads per point (recorded; not part of the key)."""
+    ``threads``: numba threads per point (recorded; not part of the key). ``executor`` None: run
+    nothing, tabulate the finished points and mark the others ``status = "not run"``."""
     out = Path(out)
     pts = [{**p, "threads": threads} for p in pts]
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +154,11 @@ def run_sweep(pts: list[dict], out: str | Path, executor: Executor, threads: int
             results[p["key"]] = {**json.loads(done.read_text()), "cached": True}
         else:
             todo.append(p)
-    print(f"sweep: {len(pts)} points, {len(results)} cached, {len(todo)} to run", file=sys.stderr)
+    print(f"sweep: {len(pts)} points, {len(results)} cached, {len(todo) if executor else 0} to run", file=sys.stderr)
+    if executor is None:
+        for p in todo:
+            results[p["key"]] = {**p, "status": "not run", "passed": False, "wall_seconds": None, "cached": False}
+        todo = []
     futures = {p["key"]: executor.submit(run_point, p, str(out)) for p in todo}
     for k, (key, fut) in enumerate(futures.items()):
         try:
@@ -167,6 +172,17 @@ def run_sweep(pts: list[dict], out: str | Path, executor: Executor, threads: int
     ordered = [results[p["key"]] for p in pts]
     write_table(ordered, out)
     return ordered
+
+
+def collect(out: str | Path, cases: list[str] | None = None) -> list[dict]:
+    """Every finished point saved under ``out/points`` (whatever code version it ran at; each records
+    its commit), optionally only those of ``cases``, in a stable order; writes sweep.csv/json."""
+    out = Path(out)
+    results = [json.loads(f.read_text()) for f in sorted((out / "points").glob("*/result.json"))]
+    results = [r for r in results if cases is None or r["case"] in cases]
+    results.sort(key=lambda r: (r["case"], r["tier"], r["variant"], json.dumps(r["overrides"], sort_keys=True)))
+    write_table(results, out)
+    return results
 
 
 COLUMNS = ("case", "tier", "variant", "options", "threads", "status", "passed", "worst_ratio", "wall_seconds",
@@ -190,7 +206,7 @@ def write_table(results: list[dict], out: Path) -> None:
 
 def pareto(results: list[dict]) -> list[bool]:
     """Non-dominated points of (wall_seconds, worst_ratio), both smaller-better; failed points never."""
-    ok = [r["status"] == "ok" and r.get("worst_ratio") is not None for r in results]
+    ok = [r["status"] == "ok" and r.get("worst_ratio") is not None and r.get("wall_seconds") is not None for r in results]
     flags = []
     for a, ra in zip(ok, results):
         if not a:

@@ -336,6 +336,9 @@ class ShapeMatch(Validator):
         sim.effects = [e for e in sim.effects if e.name != "skeletal_control"]
         while sim.state.time < t_m - 1e-12:
             sim.step(t_m)
+        f = sim.state.fluid  # kept for the report's side-by-side view (metrics.json validator_info)
+        self.extra = {**(getattr(self, "extra", None) or {}), "uncontrolled": {
+            "time": float(sim.state.time), "position": sim.state.position[f].round(6).tolist()}}
         return self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel)["iou"]
 
 

@@ -15,6 +15,10 @@ from variants.numba.neighbours import find_neighbours
 ONE_STEP_RTOL = 1e-10
 # 200 steps: round-off (1e-16 a step) grows through the dynamics; the dam break's impact amplifies it most
 MANY_STEPS_RTOL = 1e-8
+# fastmath may reassociate sums and approximate reciprocals: a looser, stated contract (measured on the
+# canonical cases: 4e-15 one step, 2e-13 after 200 steps, the same order as the float64 variant)
+FASTMATH_ONE_STEP_RTOL = 1e-8
+FASTMATH_MANY_STEPS_RTOL = 1e-6
 
 # canonical cases, and the eulerian channel flows for the viscous no-slip wall path
 CASES = ["free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d",
@@ -69,6 +73,23 @@ def test_one_step_matches_the_reference(name):
         ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
         _compare(ref, var, ONE_STEP_RTOL)
+
+
+@pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_3d", "couette_2d"])
+def test_fastmath_variant_one_and_200_steps(name):
+    """numba_fastmath: a separate, labelled variant, held to its own looser tolerances."""
+    case = load_case(name, tier="coarse")
+    ref, var = build(case), build(case, "numba_fastmath")
+    import variants.numba_fastmath.jit as fast_jit
+
+    assert fast_jit.FLAGS["fastmath"] and var.context_class.__module__ == "variants.numba_fastmath.context"
+    ref.step(case["time"]["end"])
+    var.step(case["time"]["end"])
+    _compare(ref, var, FASTMATH_ONE_STEP_RTOL)
+    for _ in range(199):
+        ref.step(case["time"]["end"])
+        var.step(case["time"]["end"])
+    _compare(ref, var, FASTMATH_MANY_STEPS_RTOL)
 
 
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_2d", "dam_break_3d", "poiseuille_2d"])

@@ -1,6 +1,11 @@
-"""JIT flags of the numba variant, in one place.
+"""JIT flags of the numba variants, in one place.
 
-The default variant is float64 without fastmath, so it can agree with the reference to rtol 1e-10.
+The default variant (``variants.numba``) is float64 without fastmath, so it can agree with the reference
+to rtol 1e-10. ``variants.numba_fastmath`` compiles these same sources with ``fastmath=True`` (LLVM may
+reassociate sums and use approximate reciprocals): its package sets ``MODE = "fastmath"`` and points its
+``__path__`` here, so each module is loaded a second time under that package with these flags. The
+fastmath build is not cached (numba's cache is keyed by source file and function, so two flag sets of
+one file must not share it): each process compiles it once, about 20-40 s on 2 cores.
 ``cache=True`` keeps compiled code in __pycache__ between runs (the first run of a fresh checkout pays
 the compilation, about 10-20 s on 2 cores). ``parallel=True`` turns the loops over particles into
 prange loops; the thread count is numba's (NUMBA_NUM_THREADS, or ``numba.set_num_threads``).
@@ -8,9 +13,12 @@ prange loops; the thread count is numba's (NUMBA_NUM_THREADS, or ``numba.set_num
 
 from __future__ import annotations
 
+import sys
+
 import numba
 
-FLAGS = {"cache": True, "fastmath": False, "error_model": "numpy"}
+MODE = getattr(sys.modules.get(__package__), "MODE", "float64")  # "fastmath" under variants.numba_fastmath
+FLAGS = {"cache": MODE == "float64", "fastmath": MODE == "fastmath", "error_model": "numpy"}
 
 njit = numba.njit(**FLAGS)
 njit_parallel = numba.njit(parallel=True, **FLAGS)

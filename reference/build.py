@@ -315,12 +315,13 @@ def _check_targets_in_domain(case: Case, control) -> None:
                             f"leave the domain {lo.tolist()}..{hi.tolist()} m")
 
 
-VARIANT_NAMES = ("reference", "numba", "numba_fastmath")
+VARIANT_NAMES = ("reference", "numba", "numba_fastmath", "numba_float32")
 
 
 def build(case: Case, variant: str = "reference", fallback: bool = False) -> Simulation:
     """A ready-to-run Simulation of ``case`` with the given variant: 'reference', 'numba'
-    (variants.numba) or 'numba_fastmath' (the same compiled with fastmath, variants.numba_fastmath).
+    (variants.numba), 'numba_fastmath' (the same compiled with fastmath) or 'numba_float32' (float32
+    neighbour search and lists).
     ``fallback`` lets the reference run the effects a variant lacks."""
     from .validators import VALIDATORS
 

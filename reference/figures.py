@@ -151,9 +151,7 @@ def control_figure(runs: list[Path], out: Path) -> Path:
                 up = np.array(unc["position"])
                 ax3.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
                 ax3.plot(up[:, a], up[:, b], ".", ms=1.5, color="tab:red", label="fluid, no control")
-                ax3.set_aspect("equal")
-                ax3.set_xlim(ax.get_xlim())
-                ax3.set_ylim(ax.get_ylim())
+                ax3.set_aspect("equal")  # limits: target and uncontrolled fluid both in view
                 ax3.set_xlabel("x (m)")
                 ax3.set_ylabel("y (m)" if dim == 2 else "z (m)")
                 ax3.set_title(f"the same case without control, t = {unc['time']:.2f} s", fontsize=10)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 METRIC_CHANGE = 0.10  # relative change of a metric value flagged as a regression candidate
 TIME_CHANGE = 0.25  # wall time growth flagged (these machines are shared and noisy: be generous)
+CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at least this much faster
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -48,7 +49,11 @@ def choose_variant(case, sweep_points: list[dict] | None = None) -> tuple[str, b
     same = [p for p in sweep_points or [] if p.get("case_hash") == case.hash and p.get("status") == "ok"]
     passing = [p for p in same if p.get("passed")]
     if passing:
-        return parse_variant(min(passing, key=lambda p: p["wall_seconds"])["variant"])
+        best = min(passing, key=lambda p: p["wall_seconds"])
+        ref = next((p for p in passing if p["variant"] == "reference"), None)
+        if ref is not None and best["wall_seconds"] > (1.0 - CLEAR_GAIN) * ref["wall_seconds"]:
+            best = ref  # not clearly faster: the reference (no compilation, no timing-gate risk under load)
+        return parse_variant(best["variant"])
     types = [e["type"] for e in case["effects"]]
     if not missing_types(types):
         return "numba", False
@@ -96,7 +101,7 @@ def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = No
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         pending = {pool.submit(_run_case, n, tier, str(runs_dir), variants[n], threads): n for n in order}
         while pending:
-            running = [pending[f] for f in pending if f.running()]
+            running = [pending[f] for f in pending if f.running()][:jobs]  # the pool also pre-queues one
             bar.set_postfix_str(f"running: {', '.join(running) or '-'}")
             done, _ = wait(pending, timeout=5.0, return_when=FIRST_COMPLETED)
             for f in done:
@@ -191,10 +196,11 @@ def regressions(current: dict, previous: dict | None) -> list[dict]:
 
 # -------------------------------------------------------------------------------------- performance
 
-PERF_SIZES = {"2d_1k": ("dam_break_2d", 0.05715 / 16), "2d_4k": ("dam_break_2d", 0.05715 / 32),
-              "2d_16k": ("dam_break_2d", 0.05715 / 64), "3d_2k": ("dam_break_3d", 0.05715 / 10),
+PERF_SIZES = {"2d_0.5k": ("dam_break_2d", 0.05715 / 16), "2d_2k": ("dam_break_2d", 0.05715 / 32),
+              "2d_8k": ("dam_break_2d", 0.05715 / 64), "3d_2k": ("dam_break_3d", 0.05715 / 10),
               "3d_8k": ("dam_break_3d", 0.05715 / 16)}
-FULL_SIZES = {**PERF_SIZES, "2d_50k": ("dam_break_2d", 0.05715 / 158), "2d_100k": ("dam_break_2d", 0.05715 / 224),
+FULL_SIZES = {**PERF_SIZES, "2d_10k": ("dam_break_2d", 0.05715 / 70.7), "2d_50k": ("dam_break_2d", 0.05715 / 158),
+              "2d_100k": ("dam_break_2d", 0.05715 / 224), "3d_10k": ("dam_break_3d", 0.05715 / 17.4),
               "3d_30k": ("dam_break_3d", 0.05715 / 24.6), "3d_50k": ("dam_break_3d", 0.05715 / 29.8)}
 
 
@@ -251,6 +257,11 @@ def scaling_figure(perf: dict, out: Path) -> Path:
                         label=f"SPlisHSPlasH WCSPH, {r['threads']} thread(s)")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        from .sweep import _formatter
+
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1, 2 and 5 of each decade
+            axis.set_major_formatter(_formatter())
+            axis.set_minor_formatter(_formatter())
         ax.set_xlabel("fluid particles")
         ax.set_ylabel("fluid-particle-steps per second")
         ax.set_title(f"{dim}D dam break: throughput against size", fontsize=10)

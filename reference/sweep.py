@@ -55,7 +55,8 @@ def code_version() -> str:
     return commit if not diff else f"{commit}+{hashlib.sha256(diff).hexdigest()[:12]}"
 
 
-VARIANT_SPECS = ("reference", "numba", "numba+fallback", "numba_fastmath", "numba_fastmath+fallback")
+VARIANT_SPECS = ("reference", "numba", "numba+fallback", "numba_fastmath", "numba_fastmath+fallback",
+                 "numba_float32", "numba_float32+fallback")
 
 
 def parse_variant(spec: str) -> tuple[str, bool]:

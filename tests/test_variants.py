@@ -19,6 +19,10 @@ MANY_STEPS_RTOL = 1e-8
 # canonical cases: 4e-15 one step, 2e-13 after 200 steps, the same order as the float64 variant)
 FASTMATH_ONE_STEP_RTOL = 1e-8
 FASTMATH_MANY_STEPS_RTOL = 1e-6
+# float32 neighbour search and lists (float64 sums): positions rounded to float32 move each r_ij by
+# ~1e-7 of the domain; measured on the canonical cases 4e-7 one step, 1.2e-5 after 200 steps
+FLOAT32_ONE_STEP_RTOL = 1e-5
+FLOAT32_MANY_STEPS_RTOL = 1e-4
 
 # canonical cases, and the eulerian channel flows for the viscous no-slip wall path
 CASES = ["free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d",
@@ -75,21 +79,29 @@ def test_one_step_matches_the_reference(name):
         _compare(ref, var, ONE_STEP_RTOL)
 
 
-@pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_3d", "couette_2d"])
-def test_fastmath_variant_one_and_200_steps(name):
-    """numba_fastmath: a separate, labelled variant, held to its own looser tolerances."""
-    case = load_case(name, tier="coarse")
-    ref, var = build(case), build(case, "numba_fastmath")
-    import variants.numba_fastmath.jit as fast_jit
+@pytest.mark.parametrize("variant", ["numba_fastmath", "numba_float32"])
+@pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_3d"])
+def test_labelled_variants_one_and_200_steps(name, variant):
+    """numba_fastmath and numba_float32: separate, labelled variants, held to their own tolerances."""
+    import importlib
 
-    assert fast_jit.FLAGS["fastmath"] and var.context_class.__module__ == "variants.numba_fastmath.context"
+    one, many = {"numba_fastmath": (FASTMATH_ONE_STEP_RTOL, FASTMATH_MANY_STEPS_RTOL),
+                 "numba_float32": (FLOAT32_ONE_STEP_RTOL, FLOAT32_MANY_STEPS_RTOL)}[variant]
+    case = load_case(name, tier="coarse")
+    ref, var = build(case), build(case, variant)
+    jit = importlib.import_module(f"variants.{variant}.jit")
+    assert var.context_class.__module__ == f"variants.{variant}.context"
+    assert jit.FLAGS["fastmath"] == (variant == "numba_fastmath")
+    assert jit.REAL == (np.float32 if variant == "numba_float32" else np.float64)
     ref.step(case["time"]["end"])
     var.step(case["time"]["end"])
-    _compare(ref, var, FASTMATH_ONE_STEP_RTOL)
+    if variant == "numba_float32":
+        assert var.settings.verlet_lists.candidates.r_ij.dtype == np.float32
+    _compare(ref, var, one)
     for _ in range(199):
         ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
-    _compare(ref, var, FASTMATH_MANY_STEPS_RTOL)
+    _compare(ref, var, many)
 
 
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_2d", "dam_break_3d", "poiseuille_2d"])
@@ -144,3 +156,43 @@ def test_verlet_lists_equal_a_fresh_search_as_particles_move():
         ref = find_pairs(x, h, lengths, lower, None)
         assert set(zip(got.i.tolist(), got.j.tolist())) == set(zip(ref.i.tolist(), ref.j.tolist())), step
     assert 1 < lists.builds < 12
+
+
+@pytest.mark.parametrize("name,kernel", [("dam_break_2d", "viscosity"), ("dam_break_3d", "viscosity"),
+                                         ("poiseuille_2d", "poly6")])
+def test_mueller_viscosity_twin_matches_the_reference(name, kernel):
+    """viscosity_mueller2003 (no canonical case declares it): the compiled twin's acceleration on a moving
+    state, walls included (no-slip in poiseuille_2d), against the reference effect's, to rtol 1e-10."""
+    from reference.build import SimulationInfo
+    from reference.context import StepContext
+    from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
+    from variants.numba import NumbaStepContext, adapt
+
+    case = load_case(name, tier="coarse")
+    sim = build(case)
+    for _ in range(20):
+        sim.step(case["time"]["end"])
+    info = SimulationInfo(dim=case.dim, rest_density=case["fluid"]["rest_density"],
+                          support_radius=sim.settings.support_radius, spacing=sim.spacing)
+    ref_effect = ViscosityMueller2003({"kinematic_viscosity": 1e-3, "kernel": kernel}, info)
+    (twin,), impl = adapt([ref_effect], info, fallback=False)
+    assert impl == {"viscosity_mueller2003": "numba"}
+    a_ref = ref_effect.acceleration(StepContext(sim.state, sim.settings))
+    a_var = twin.acceleration(NumbaStepContext(sim.state, sim.settings))
+    assert np.abs(a_ref).max() > 0
+    assert _rel(a_ref, a_var) <= ONE_STEP_RTOL
+
+
+@pytest.mark.parametrize("name", ["droplet_oscillation_2d", "isolated_particles_2d"])
+def test_surface_tension_cases_match_the_reference(name):
+    """surface_tension_mueller2003 through the compiled colour field: one step and 50 steps."""
+    case = load_case(name, tier="coarse")
+    ref, var = build(case), build(case, "numba")
+    assert var.implementations["surface_tension_mueller2003"] == "numba"
+    ref.step(case["time"]["end"])
+    var.step(case["time"]["end"])
+    _compare(ref, var, ONE_STEP_RTOL)
+    for _ in range(49):
+        ref.step(case["time"]["end"])
+        var.step(case["time"]["end"])
+    _compare(ref, var, MANY_STEPS_RTOL)

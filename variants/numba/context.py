@@ -15,7 +15,7 @@ from reference.context import StepContext
 from reference.boundaries import BoundaryAdami2012
 
 from .jit import njit_parallel, prange
-from .kernels import gradient_factor, kernel_args, value
+from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
 from .neighbours import CSR, VerletLists
 
 
@@ -79,6 +79,36 @@ def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H
     return sum_w, sum_p, sum_v
 
 
+@njit_parallel
+def colour_sums(offsets, nbr, r_ij, distance, fluid, volume, kid, k, H, lid, kl, dim):
+    """Müller 2003 §3.3 over fluid neighbours j (V_j = m_j / rho_j): c_i = sum_j V_j W_ij (+ own term for
+    fluid i), n_i = sum_j V_j grad W_ij, lap_i = sum_j V_j lap W_ij (+ own term); as reference.context."""
+    n, d = len(offsets) - 1, r_ij.shape[1]
+    c = np.zeros(n)
+    normal = np.zeros((n, d))
+    lap = np.zeros(n)
+    w0 = value(kid, k, H, 0.0)
+    l0 = laplacian(lid, kl, H, dim, 0.0)
+    for i in prange(n):
+        sc, sl = 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            if not fluid[j]:
+                continue
+            r = distance[q]
+            sc += volume[j] * value(kid, k, H, r)
+            g = volume[j] * gradient_factor(kid, k, H, r)
+            for m in range(d):
+                normal[i, m] += g * r_ij[q, m]
+            sl += volume[j] * laplacian(lid, kl, H, dim, r)
+        if fluid[i]:
+            sc += volume[i] * w0
+            sl += volume[i] * l0
+        c[i] = sc
+        lap[i] = sl
+    return c, normal, lap
+
+
 class NumbaStepContext(StepContext):
     @cached_property
     def csr(self) -> CSR:
@@ -96,6 +126,16 @@ class NumbaStepContext(StepContext):
     @cached_property
     def pairs(self):
         return self.csr.to_pairs()
+
+    @cached_property
+    def colour_field(self):
+        """Compiled reference.context.StepContext.colour_field (poly6 colour kernel)."""
+        self._mark("colour_field")
+        c, st = self.csr, self.state
+        kernel = self.settings.colour_kernel
+        volume = st.mass / self.density
+        return colour_sums(c.offsets, c.j, c.r_ij, c.distance, st.fluid, volume, *kernel_args(kernel),
+                           *laplacian_args(kernel)[:2], kernel.dim)
 
     @cached_property
     def _density_pressure(self):

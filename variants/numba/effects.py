@@ -14,10 +14,12 @@ from reference.effects.artificial_viscosity_monaghan1992 import ArtificialViscos
 from reference.effects.pressure_monaghan1992 import PressureMonaghan1992
 from reference.effects.pressure_mueller2003 import PressureMueller2003
 from reference.effects.viscosity_morris1997 import SINGULARITY_GUARD as MORRIS_GUARD
+from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2003
+from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
 
 from .jit import njit_parallel, prange
-from .kernels import gradient_factor, kernel_args
+from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args
 
 MONAGHAN, MUELLER = 0, 1
 
@@ -80,6 +82,22 @@ def _morris(offsets, nbr, r_ij, distance, fluid, mass, rho, v, h, mu, guard, kid
     return a
 
 
+@njit_parallel
+def _mueller_viscosity(offsets, nbr, distance, fluid, mass, rho, v, mu, kid, kl, H, dim):
+    """a_i = mu sum_j m_j (v_j - v_i) / (rho_j rho_i) lap W_ij (Müller 2003 eq. 14 / rho_i), fluid rows."""
+    n, d = len(offsets) - 1, v.shape[1]
+    a = np.zeros((n, d))
+    for i in prange(n):
+        if not fluid[i]:
+            continue
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            coeff = mu * mass[j] / (rho[j] * rho[i]) * laplacian(kid, kl, H, dim, distance[q])
+            for m in range(d):
+                a[i, m] += coeff * (v[j, m] - v[i, m])
+    return a
+
+
 class PressureMonaghan1992Numba(PressureMonaghan1992):
     form = MONAGHAN
 
@@ -110,7 +128,21 @@ class ViscosityMorris1997Numba(ViscosityMorris1997):
                        *kernel_args(self.kernel))
 
 
+class ViscosityMueller2003Numba(ViscosityMueller2003):
+    def acceleration(self, ctx):
+        c, st = ctx.csr, ctx.state
+        return _mueller_viscosity(c.offsets, c.j, c.distance, st.fluid, st.mass, ctx.density,
+                                  np.ascontiguousarray(ctx.viscous_velocity), self.mu, *laplacian_args(self.kernel))
+
+
+class SurfaceTensionMueller2003Numba(SurfaceTensionMueller2003):
+    """Its neighbour sums are the colour field, compiled in NumbaStepContext.colour_field; the force itself
+    is the reference's per-particle arithmetic. The optional geometric curvature (normalised_normal)
+    sums over ctx.fluid_pairs, which this variant builds from its CSR lists (the reference's code)."""
+
+
 COMPILED = {cls.name: cls for cls in (PressureMonaghan1992Numba, PressureMueller2003Numba,
-                                      ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba)}
+                                      ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba,
+                                      ViscosityMueller2003Numba, SurfaceTensionMueller2003Numba)}
 # effects without neighbour sums: a few vector operations on the state, the same code in every variant
 PAIRLESS = ("gravity", "velocity_damping")

@@ -73,3 +73,27 @@ def gradient_factor(kid: int, k: float, H: float, r: float) -> float:
     if r <= 0.0:
         return 0.0
     return dwdr(kid, k, H, r) / r
+
+
+def laplacian_args(kernel: SmoothingKernel) -> tuple[int, float, float, int]:
+    """(id, Laplacian constant, support H, dim) of a kernel with a Laplacian in the reference
+    (poly6: its k; viscosity: its k_laplacian); ValueError for the others, as the reference."""
+    if kernel.name == "viscosity":
+        return VISCOSITY, float(kernel.k_laplacian), float(kernel.support_radius), int(kernel.dim)
+    if kernel.name == "poly6":
+        return POLY6, float(kernel.k), float(kernel.support_radius), int(kernel.dim)
+    raise ValueError(f"{kernel.name} kernel has no Laplacian in the reference")
+
+
+@njit
+def laplacian(kid: int, kl: float, H: float, dim: int, r: float) -> float:
+    """lap W(r), 1/m^(d+2): viscosity kernel C (H - r) (equations.md §3.1); poly6 Müller 2003."""
+    if r >= H:
+        return 0.0
+    if kid == VISCOSITY:
+        return kl * (H - r)
+    h2 = H * H
+    q = h2 - r * r
+    if dim == 3:
+        return -6.0 * kl * q * (3.0 * h2 - 7.0 * r * r)
+    return -12.0 * kl * q * (h2 - 3.0 * r * r)

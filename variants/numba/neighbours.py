@@ -20,7 +20,7 @@ import numpy as np
 
 from reference.neighbours import Pairs
 
-from .jit import njit, njit_parallel, prange
+from .jit import REAL, njit, njit_parallel, prange
 
 
 @dataclass
@@ -33,7 +33,8 @@ class CSR:
     def to_pairs(self) -> Pairs:
         n = len(self.offsets) - 1
         i = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.offsets))
-        return Pairs(i=i, j=self.j, r_ij=self.r_ij, distance=self.distance, n=n)
+        return Pairs(i=i, j=self.j, r_ij=self.r_ij.astype(np.float64, copy=False),
+                     distance=self.distance.astype(np.float64, copy=False), n=n)
 
 
 @njit
@@ -160,8 +161,8 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
     support2 = support * support
     counts = np.zeros(n, np.int64)
     dummy_j = np.zeros(0, np.int64)
-    dummy_r = np.zeros((0, d))
-    dummy_d = np.zeros(0)
+    dummy_r = np.zeros((0, d), position.dtype)
+    dummy_d = np.zeros(0, position.dtype)
     for s in prange(n):
         i = order[s]
         counts[i] = _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
@@ -171,8 +172,8 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
         offsets[i + 1] = offsets[i] + counts[i]
     m = offsets[n]
     out_j = np.empty(m, np.int64)
-    out_r = np.empty((m, d))
-    out_d = np.empty(m)
+    out_r = np.empty((m, d), position.dtype)  # float32 lists in the numba_float32 variant
+    out_d = np.empty(m, position.dtype)
     for s in prange(n):
         i = order[s]
         _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
@@ -183,7 +184,7 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
 def find_neighbours(position: np.ndarray, support_radius: float, periodic_lengths: np.ndarray | None = None,
                     periodic_lower: np.ndarray | None = None, active: np.ndarray | None = None) -> CSR:
     """CSR neighbour lists with the arguments of reference.neighbours.find_pairs."""
-    position = np.ascontiguousarray(position, dtype=np.float64)
+    position = np.ascontiguousarray(position, dtype=REAL)
     n, d = position.shape
     lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
     periodic = lengths > 0
@@ -229,11 +230,11 @@ def _filter(position, support, periodic, length, cand_offsets, cand_j):
         offsets[i + 1] = offsets[i] + counts[i]
     m = offsets[n]
     out_j = np.empty(m, np.int64)
-    out_r = np.empty((m, d))
-    out_d = np.empty(m)
+    out_r = np.empty((m, d), position.dtype)
+    out_d = np.empty(m, position.dtype)
     for i in prange(n):
         w = offsets[i]
-        r = np.empty(3)  # this row's offset, written only for an accepted pair (rows are written in parallel)
+        r = np.empty(3, position.dtype)  # this row's offset, written only for an accepted pair (rows are written in parallel)
         for q in range(cand_offsets[i], cand_offsets[i + 1]):
             j = cand_j[q]
             dist2 = 0.0
@@ -281,7 +282,7 @@ class VerletLists:
         self.steps = 0
 
     def find(self, position, support_radius, periodic_lengths, periodic_lower, active) -> CSR:
-        position = np.ascontiguousarray(position, dtype=np.float64)
+        position = np.ascontiguousarray(position, dtype=REAL)
         n, d = position.shape
         lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
         periodic = lengths > 0

@@ -64,3 +64,25 @@ def test_numba_dam_break_step(benchmark, size, threads):
                                  "fluid_particle_steps_per_second": n / median, "reference_step_seconds": ref,
                                  "speedup_vs_reference": ref / median, "max_rel_velocity_difference": float(diff)})
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
+@pytest.mark.parametrize("variant", ["numba", "numba_fastmath", "numba_float32"])
+@pytest.mark.parametrize("size", ["2d_100k", "3d_50k"])
+def test_labelled_variants_step(benchmark, size, variant):
+    """The float64 variant beside the labelled fastmath and float32 ones, at the two largest sizes, all
+    cores, in the same run; extra_info: the one-step velocity difference to the reference."""
+    sim = _sim(size, variant)
+    steps = 5
+
+    def run():
+        for _ in range(steps):
+            sim.step(1.0)
+
+    benchmark.pedantic(run, rounds=3, iterations=1)
+    median = benchmark.stats.stats.median / steps
+    check_ref, check_var = _sim(size, "reference"), _sim(size, variant)
+    diff = np.abs(check_ref.state.velocity - check_var.state.velocity).max() / np.abs(check_ref.state.velocity).max()
+    n = sim.state.n_fluid
+    benchmark.extra_info.update({"variant": variant, "n_fluid": n, "threads": numba.get_num_threads(),
+                                 "step_seconds": median, "fluid_particle_steps_per_second": n / median,
+                                 "max_rel_velocity_difference": float(diff)})

@@ -9,7 +9,7 @@ neighbour search, and a case without surface tension never builds the colour fie
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np

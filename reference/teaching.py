@@ -118,7 +118,7 @@ def density_figure(out: Path) -> Path:
     lo, hi = st.position[st.fluid].min(axis=0) - h, st.position[st.fluid].max(axis=0) + h
     near = np.all((st.position >= lo) & (st.position <= hi), axis=1)
     _scatter(axes[1], st, ctx.pressure, "pressure (Pa)", cmap="magma", sel=near)
-    axes[1].set_title("pressure p = k (rho - rho0); walls (outside the column) by Adami 2012 eq. 27", fontsize=9)
+    axes[1].set_title("pressure p = k (rho - rho0); walls: Adami 2012 eq. 27", fontsize=10)
     return _save(fig, out, "density")
 
 

@@ -28,6 +28,9 @@ from pathlib import Path
 METRIC_CHANGE = 0.10  # relative change of a metric value flagged as a regression candidate
 TIME_CHANGE = 0.25  # wall time growth flagged (these machines are shared and noisy: be generous)
 CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at least this much faster
+# the report runs float64 code held to the reference at rtol 1e-10; numba_fastmath and numba_float32 are
+# labelled variants with looser contracts, compared in the sweeps but not used for the report's verdicts
+REPORT_VARIANTS = ("reference", "numba", "numba+fallback")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -46,7 +49,8 @@ def choose_variant(case, sweep_points: list[dict] | None = None) -> tuple[str, b
 
     from .sweep import parse_variant
 
-    same = [p for p in sweep_points or [] if p.get("case_hash") == case.hash and p.get("status") == "ok"]
+    same = [p for p in sweep_points or [] if p.get("case_hash") == case.hash and p.get("status") == "ok"
+            and p.get("variant") in REPORT_VARIANTS]
     passing = [p for p in same if p.get("passed")]
     if passing:
         best = min(passing, key=lambda p: p["wall_seconds"])
@@ -237,6 +241,28 @@ def measure_throughput(sizes: dict | None = None, steps: int = 3, threads: tuple
     return {"rows": rows, "steps": steps}
 
 
+def saved_peer_rows(root: Path = REPO / ".benchmarks") -> list[dict]:
+    """The SPlisHSPlasH comparison from the newest saved pytest-benchmark run that has one
+    (benchmarks/peers, ``--benchmark-autosave``): it needs the optional pysplishsplash, so the report
+    shows the last measurement, with its commit and date, rather than running it."""
+    files = sorted(root.glob("*/*.json"), key=lambda f: f.stat().st_mtime, reverse=True) if root.exists() else []
+    for f in files:
+        try:
+            data = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        rows = [b for b in data.get("benchmarks", []) if "ratio_vs_peer" in b.get("extra_info", {})]
+        if rows:
+            info = data.get("commit_info", {})
+            return [{"label": b["param"] if "param" in b else b["name"], "dimension": 2 if "2d" in b["name"] else 3,
+                     "threads": b["extra_info"]["threads"], "n_fluid": b["extra_info"]["peer_n_fluid"],
+                     "fluid_particle_steps_per_second": b["extra_info"]["peer_fluid_particle_steps_per_second"],
+                     "ours": b["extra_info"]["fluid_particle_steps_per_second"], "ours_n_fluid": b["extra_info"]["n_fluid"],
+                     "ratio": b["extra_info"]["ratio_vs_peer"], "commit": str(info.get("id", ""))[:12],
+                     "date": data.get("datetime", ""), "file": f.name} for b in rows]
+    return []
+
+
 def scaling_figure(perf: dict, out: Path) -> Path:
     """Fluid-particle-steps per second against fluid particle count, per implementation, 2D and 3D."""
     import matplotlib
@@ -254,7 +280,7 @@ def scaling_figure(perf: dict, out: Path) -> Path:
         for r in perf.get("peer_rows", []):
             if r["dimension"] == dim:
                 ax.plot(r["n_fluid"], r["fluid_particle_steps_per_second"], "k*", ms=10,
-                        label=f"SPlisHSPlasH WCSPH, {r['threads']} thread(s)")
+                        label=f"SPlisHSPlasH WCSPH, {r['threads']} thread(s), saved run, support 2 dx")
         ax.set_xscale("log")
         ax.set_yscale("log")
         from .sweep import _formatter
@@ -463,6 +489,8 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     if perf and not from_results:
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
         measured = measure_throughput()
+    if measured is not None:
+        measured = {**measured, "peer_rows": saved_peer_rows()}
     page = build_report(runs_dir, out, tier, previous, measured, sweeps if sweeps is not None else default_sweeps(), movies)
     summary = json.loads((out / "summary.json").read_text())
     failed = [c for c, r in summary["cases"].items() if not r["passed"]]

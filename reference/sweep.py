@@ -32,13 +32,16 @@ from .params import CaseError
 
 
 def parse_option(text: str) -> tuple[str, list]:
-    """``key=v1,v2,...`` -> (key, [values]) with each value parsed as in ``--set``."""
+    """``key=v1,v2,...`` -> (key, [values]) with each value parsed as in ``--set``. Keys joined by
+    ``+`` are linked: every one of them takes the same value in a point (e.g. one smoothing kernel for
+    the density and every force: ``sph.density_kernel+effects.pressure_monaghan1992.kernel=...``)."""
     from .case import parse_override
 
     if "=" not in text:
         raise CaseError("--option", "option", text, "expected KEY=VALUE1,VALUE2,...")
     key, values = text.split("=", 1)
-    return key, [parse_override(f"{key}={v}")[1] for v in values.split(",") if v != ""]
+    first = key.split("+")[0]
+    return key, [parse_override(f"{first}={v}")[1] for v in values.split(",") if v != ""]
 
 
 def code_version() -> str:
@@ -80,7 +83,7 @@ def points(cases: list[str], tier: str | list[str], variants: list[str], options
     tiers = [tier] if isinstance(tier, str) else list(tier)
     for name, tier in itertools.product(cases, tiers):
         for combo in itertools.product(*(options[k] for k in keys)):
-            overrides = dict(zip(keys, combo))
+            overrides = {sub: v for k, v in zip(keys, combo) for sub in k.split("+")}  # linked keys share v
             case = load_case(name, tier=tier, overrides=overrides)
             for variant in variants:
                 key = hashlib.sha256(json.dumps([case.hash, variant, commit]).encode()).hexdigest()[:16]
@@ -233,6 +236,16 @@ def cheapest_passing(results: list[dict]) -> dict[tuple[str, str], dict | None]:
     return out
 
 
+def _label(overrides: dict) -> str:
+    """Short point label: the last part of each key; linked keys (same value in a row) shown once."""
+    parts, last = [], object()
+    for k, v in overrides.items():
+        if v != last:
+            parts.append(f"{k.split('.')[-1]}={v}")
+        last = v
+    return ", ".join(parts)
+
+
 def _label_125(value, _pos):
     import math
 
@@ -264,7 +277,7 @@ def pareto_figures(results: list[dict], out: Path) -> list[Path]:
         for r, f in zip(rs, front):
             if r["status"] != "ok" or r.get("worst_ratio") is None:
                 continue
-            label = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in r["overrides"].items()) + f" [{r['variant']}]"
+            label = _label(r["overrides"]) + f" [{r['variant']}]"
             ax.plot(r["wall_seconds"], r["worst_ratio"], "o" if f else "x", ms=8 if f else 6,
                     color="tab:red" if f else "0.4")
             ax.annotate(label, (r["wall_seconds"], r["worst_ratio"]), fontsize=7, xytext=(3, 3), textcoords="offset points")

@@ -3,9 +3,7 @@ traceback, and nothing written; a property-based test throws malformed and extre
 ``skelsph run`` and checks each either runs or is refused cleanly."""
 
 import math
-import re
 import tomllib
-from pathlib import Path
 
 import pytest
 import tomli_w

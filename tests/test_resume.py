@@ -5,7 +5,6 @@ step boundary) resumes with ``skelsph run --resume DIR`` to a result bitwise ide
 uninterrupted run; two runs of the same case and seed are bitwise identical."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -55,3 +55,15 @@ def test_sweep_on_dask_equals_serial_and_records_the_failure(tmp_path):
     assert any(pareto([r for r in parallel if r["case"] == "free_fall"]))
     assert [p.name for p in pareto_figures(parallel, tmp_path)] == ["pareto_free_fall_coarse.png",
                                                                   "pareto_stiff_column_2d_coarse.png"]
+
+
+def test_linked_option_keys_take_one_value_and_labelled_variants_are_accepted():
+    from reference.sweep import parse_option
+
+    key, values = parse_option("time.output_interval+time.observe_interval=0.1,0.2")
+    assert values == [0.1, 0.2]
+    pts = points(["free_fall"], ["coarse", "fine"], ["numba", "numba_float32"], {key: values})
+    assert len(pts) == 2 * 2 * 2
+    assert all(p["overrides"] == {"time.output_interval": v, "time.observe_interval": v}
+               for p, v in zip(pts, [0.1, 0.1, 0.2, 0.2] * 2))
+    assert {p["tier"] for p in pts} == {"coarse", "fine"}

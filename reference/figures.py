@@ -2,12 +2,11 @@
 state.npz, case.toml), so a report can be rebuilt without simulating.
 
 Each function takes run directories and writes one PNG; ``validation_figures`` draws every figure
-that the available runs allow and writes a small index.html beside them.
+that the available runs allow (the page around them is reference.report's).
 """
 
 from __future__ import annotations
 
-import html
 import json
 import tomllib
 from pathlib import Path
@@ -325,7 +324,7 @@ def advection_figure(runs: list[Path], out: Path) -> Path:
 
 
 def validation_figures(runs_dir: Path, out: Path) -> list[Path]:
-    """Every figure the saved runs under ``runs_dir`` allow, plus index.html; returns the PNG paths."""
+    """Every figure the saved runs under ``runs_dir`` allow; returns the PNG paths."""
     runs_dir, out = Path(runs_dir), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = [d for d in sorted(runs_dir.iterdir()) if (d / "metrics.json").exists()]
@@ -348,35 +347,7 @@ def validation_figures(runs_dir: Path, out: Path) -> list[Path]:
             figures.append(draw(by_type[vtype], out))
     for conv in sorted(runs_dir.glob("*/convergence.json")):  # studies saved beside the runs
         figures.append(convergence_figure(json.loads(conv.read_text()), out))
-    write_index(runs, figures, out)
     return figures
-
-
-def write_index(runs: list[Path], figures: list[Path], out: Path) -> None:
-    rows = []
-    for run in runs:
-        m = json.loads((run / "metrics.json").read_text())
-        link = html.escape(str(Path(run).resolve().relative_to(out.resolve()))) if Path(run).resolve().is_relative_to(out.resolve()) else html.escape(str(run))
-        for name, v in m["metrics"].items():
-            tol = v["tolerance"]
-            tol_s = "" if tol is None else " ".join(f"{k} {t:.4g}" for k, t in tol.items() if t is not None)
-            status = {True: "pass", False: "FAIL", None: "info"}[v["passed"]]
-            val = "-" if v["value"] is None else f"{v['value']:.4g}"
-            rows.append(f"<tr class='{status}'><td><a href='{link}'>{html.escape(m['case'])}</a></td><td>{html.escape(name)}</td>"
-                        f"<td>{val}</td><td>{html.escape(tol_s)}</td><td>{status}</td></tr>")
-        rows.append(f"<tr><td>{html.escape(m['case'])}</td><td>wall time (s) / particle-steps per s</td>"
-                    f"<td>{m['wall_seconds']:.1f} / {m['particle_steps_per_second']:.3g}</td><td></td><td>info</td></tr>")
-    imgs = "\n".join(f"<figure><img src='{f.name}' alt='{f.stem}'><figcaption>{f.stem}</figcaption></figure>" for f in figures)
-    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>skelsph validation</title>
-<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:3px 8px}}
-tr.FAIL{{background:#fdd}}tr.pass{{background:#efe}}img{{max-width:100%}}</style></head><body>
-<h1>skelsph validation</h1>
-<table><tr><th>case</th><th>metric</th><th>value</th><th>tolerance</th><th>result</th></tr>
-{''.join(rows)}</table>
-{imgs}
-</body></html>
-"""
-    (out / "index.html").write_text(page)
 
 
 def convergence_figure(summary: dict, out: Path) -> Path:

@@ -4,3 +4,21 @@
 
 and compare with the previous saved run with ``--benchmark-compare --benchmark-compare-fail=median:25%``.
 """
+
+import pytest
+
+
+@pytest.fixture
+def step_seconds(benchmark):
+    """``step_seconds(sim, steps=5)``: time ``steps`` steps of ``sim`` per round (pytest-benchmark
+    pedantic, 3 rounds); returns the median round / ``steps``, s per step."""
+
+    def measure(sim, steps: int = 5, rounds: int = 3) -> float:
+        def run():
+            for _ in range(steps):
+                sim.step(1.0)
+
+        benchmark.pedantic(run, rounds=rounds, iterations=1)
+        return benchmark.stats.stats.median / steps
+
+    return measure

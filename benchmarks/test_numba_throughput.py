@@ -41,25 +41,23 @@ def _reference_step_seconds(size, steps=3):
     return _reference_seconds[size]
 
 
+def _one_step_velocity_difference(size, variant):
+    """max |v_ref - v_var| / max |v_ref| after one step from the same start (the equivalence that rides along)."""
+    ref, var = _sim(size, "reference"), _sim(size, variant)
+    return np.abs(ref.state.velocity - var.state.velocity).max() / np.abs(ref.state.velocity).max()
+
+
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("size", list(SIZES))
-def test_numba_dam_break_step(benchmark, size, threads):
+def test_numba_dam_break_step(benchmark, step_seconds, size, threads):
     if threads > numba.config.NUMBA_NUM_THREADS:
         pytest.skip(f"only {numba.config.NUMBA_NUM_THREADS} numba threads available")
     numba.set_num_threads(threads)
     sim = _sim(size, "numba")
-    steps = 5
-
-    def run():
-        for _ in range(steps):
-            sim.step(1.0)
-
-    benchmark.pedantic(run, rounds=3, iterations=1)
-    median = benchmark.stats.stats.median / steps
+    median = step_seconds(sim)
     ref = _reference_step_seconds(size)
     n = sim.state.n_fluid
-    check_ref, check_var = _sim(size, "reference"), _sim(size, "numba")
-    diff = np.abs(check_ref.state.velocity - check_var.state.velocity).max() / np.abs(check_ref.state.velocity).max()
+    diff = _one_step_velocity_difference(size, "numba")
     benchmark.extra_info.update({"n_fluid": n, "n_particles": sim.state.n, "threads": threads, "step_seconds": median,
                                  "fluid_particle_steps_per_second": n / median, "reference_step_seconds": ref,
                                  "speedup_vs_reference": ref / median, "max_rel_velocity_difference": float(diff)})
@@ -68,20 +66,12 @@ def test_numba_dam_break_step(benchmark, size, threads):
 
 @pytest.mark.parametrize("variant", ["numba", "numba_fastmath", "numba_float32"])
 @pytest.mark.parametrize("size", ["2d_100k", "3d_50k"])
-def test_labelled_variants_step(benchmark, size, variant):
+def test_labelled_variants_step(benchmark, step_seconds, size, variant):
     """The float64 variant beside the labelled fastmath and float32 ones, at the two largest sizes, all
     cores, in the same run; extra_info: the one-step velocity difference to the reference."""
     sim = _sim(size, variant)
-    steps = 5
-
-    def run():
-        for _ in range(steps):
-            sim.step(1.0)
-
-    benchmark.pedantic(run, rounds=3, iterations=1)
-    median = benchmark.stats.stats.median / steps
-    check_ref, check_var = _sim(size, "reference"), _sim(size, variant)
-    diff = np.abs(check_ref.state.velocity - check_var.state.velocity).max() / np.abs(check_ref.state.velocity).max()
+    median = step_seconds(sim)
+    diff = _one_step_velocity_difference(size, variant)
     n = sim.state.n_fluid
     benchmark.extra_info.update({"variant": variant, "n_fluid": n, "threads": numba.get_num_threads(),
                                  "step_seconds": median, "fluid_particle_steps_per_second": n / median,

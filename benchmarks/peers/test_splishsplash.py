@@ -73,21 +73,14 @@ def _skelsph(name, spacing):
 
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("scene", list(SCENES))
-def test_numba_against_splishsplash(benchmark, scene, threads, tmp_path):
+def test_numba_against_splishsplash(benchmark, step_seconds, scene, threads, tmp_path):
     if threads > numba.config.NUMBA_NUM_THREADS:
         pytest.skip(f"only {numba.config.NUMBA_NUM_THREADS} numba threads available")
     dim, name, spacing = SCENES[scene]
     numba.set_num_threads(threads)
     try:
         sim = _skelsph(name, spacing)
-        steps = 5
-
-        def run():
-            for _ in range(steps):
-                sim.step(1.0)
-
-        benchmark.pedantic(run, rounds=3, iterations=1)
-        ours = benchmark.stats.stats.median / steps
+        ours = step_seconds(sim)
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     n_peer, peer = peer_step_seconds(dim, spacing, threads, tmp_path)

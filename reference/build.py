@@ -391,6 +391,8 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     b = case["boundary"]
     if b is not None and b["collision"] and b["walls"]:
         constraints.insert(0, WallCollision(b["container_lower"], b["container_upper"], b["walls"]))
+    if variant != "reference":
+        constraints = numba_variant.adapt_constraints(constraints)
     validator = None
     if case["validation"] is not None:
         v = case["validation"]

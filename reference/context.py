@@ -73,6 +73,17 @@ class StepContext:
         return self.settings.smoothing_length
 
     # ---- shared quantities ------------------------------------------------------------------------
+    def max_fluid_norm(self, vectors: np.ndarray) -> float:
+        """max_i |vectors_i| over the fluid particles (0 without fluid), in the vectors' units; the
+        time-step limits take |v|_max and |a|_max from it."""
+        rows = vectors[self.state.fluid]
+        return float(np.sqrt((rows**2).sum(axis=1)).max()) if len(rows) else 0.0
+
+    @cached_property
+    def max_fluid_speed(self) -> float:
+        """|v|_max over the fluid, m/s (acoustic CFL limit)."""
+        return self.max_fluid_norm(self.state.velocity)
+
     @cached_property
     def pairs(self) -> Pairs:
         """All directed neighbour pairs within the support radius (self excluded), except pairs of two

@@ -48,12 +48,11 @@ def step_symplectic_euler(sim, t_limit: float) -> float:
     dt, sim.stats.limit = choose_time_step(ctx, sim.effects, a, sim.time_settings)
     sim.stats.dt_chosen = dt
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
-    f = state.fluid
-    state.velocity[f] += dt * a[f]
+    state.velocity += dt * a  # a and d rho/dt are zero on walls: only fluid is kicked
     if _continuity(sim, ctx):
         # d rho/dt with the new velocities v^{n+1} on the pairs of x^n: the symplectic partner of the
         # kick (with v^n it would be forward Euler on the acoustic oscillator, which is unstable)
-        state.density[f] += dt * ctx.density_rate[f]
+        state.density += dt * ctx.density_rate
     _scalar(sim, ctx, dt)  # from x^n, before the drift
     state.position += dt * state.velocity  # walls move with their prescribed velocity
     _shift(sim, ctx, state.velocity)
@@ -86,25 +85,20 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     dt, sim.stats.limit = choose_time_step(ctx0, sim.effects, a0, sim.time_settings)
     sim.stats.dt_chosen = dt
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
-    f = state.fluid
-    v_half = state.velocity.copy()
-    v_half[f] += 0.5 * dt * a0[f]
+    v_half = state.velocity + 0.5 * dt * a0  # a and d rho/dt are zero on walls: only fluid is kicked
     _scalar(sim, ctx0, dt)
     state.position += dt * v_half
     _shift(sim, ctx0, v_half)
     state.time += dt
-    state.velocity = v_half.copy()
-    state.velocity[f] += 0.5 * dt * a0[f]  # predictor v* for velocity-dependent forces
+    state.velocity = v_half + 0.5 * dt * a0  # predictor v* for velocity-dependent forces
     if continuity:
-        rho_half = state.density.copy()
-        rho_half[f] += 0.5 * dt * rate0[f]
-        state.density = rho_half.copy()
-        state.density[f] += 0.5 * dt * rate0[f]  # predictor rho*
+        rho_half = state.density + 0.5 * dt * rate0
+        state.density = rho_half + 0.5 * dt * rate0  # predictor rho*
     a1, ctx1 = evaluate_accelerations(sim, state)
     if continuity:
-        rho_half[f] += 0.5 * dt * ctx1.density_rate[f]  # at (x^{n+1}, v*), cached for the next step
+        rho_half += 0.5 * dt * ctx1.density_rate  # at (x^{n+1}, v*), cached for the next step
         state.density = rho_half
-    v_half[f] += 0.5 * dt * a1[f]
+    v_half += 0.5 * dt * a1
     state.velocity = v_half
     sim.previous_acceleration, sim.previous_context = a1, ctx1
     return dt

@@ -22,11 +22,9 @@ def time_step_limits(ctx, effects, acceleration: np.ndarray, time_settings: dict
     for effect in effects:
         for name, value in effect.time_step_limits(ctx, time_settings).items():
             limits[name] = min(value, limits.get(name, math.inf))
-    fluid = ctx.state.fluid
-    if np.any(fluid):
-        amax = float(np.sqrt((acceleration[fluid] ** 2).sum(axis=1)).max())
-        if amax > 0.0:
-            limits["force"] = time_settings["force_number"] * math.sqrt(ctx.smoothing_length / amax)
+    amax = ctx.max_fluid_norm(acceleration)
+    if amax > 0.0:
+        limits["force"] = time_settings["force_number"] * math.sqrt(ctx.smoothing_length / amax)
     if math.isfinite(time_settings["max_dt"]):
         limits["max_dt"] = time_settings["max_dt"]
     return limits

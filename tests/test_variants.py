@@ -96,7 +96,7 @@ def test_labelled_variants_one_and_200_steps(name, variant):
     ref.step(case["time"]["end"])
     var.step(case["time"]["end"])
     if variant == "numba_float32":
-        assert var.settings.verlet_lists.candidates.r_ij.dtype == np.float32
+        assert var.settings.verlet_lists.built_at.dtype == np.float32  # the positions the loops read
     _compare(ref, var, one)
     for _ in range(199):
         ref.step(case["time"]["end"])

@@ -39,7 +39,5 @@ class PressureMueller2003(Effect):
         return -pairs.sum(coeff[:, None] * grad)
 
     def time_step_limits(self, ctx, coefficients):
-        v = ctx.state.velocity[ctx.state.fluid]
-        vmax = float(np.sqrt((v**2).sum(axis=1).max())) if len(v) else 0.0
         c = ctx.eos.sound_speed
-        return {"cfl": coefficients["cfl_number"] * ctx.smoothing_length / (c + vmax)}
+        return {"cfl": coefficients["cfl_number"] * ctx.smoothing_length / (c + ctx.max_fluid_speed)}

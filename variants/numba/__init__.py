@@ -4,17 +4,19 @@ effect names, taking and returning the reference ParticleState in the reference 
 ``adapt(effects, fallback)`` swaps each reference effect for its compiled twin. An effect without one
 (surface tension, skeletal control, particle shifting, heat conduction, ...) refuses the case with a
 message naming it, unless ``fallback`` is set: then the reference implementation runs it (on the numba
-neighbour lists) and ``implementations`` records which code ran each effect. The wall model (Adami
-2012), the EOS and the integrators are the reference's in every variant.
+neighbour lists) and ``implementations`` records which code ran each effect. The Adami 2012 wall
+fields and the domain box are compiled too (``adapt_constraints``); the EOS and the integrators are the
+reference's in every variant.
 """
 
 from __future__ import annotations
 
 from .adapt import adapt, missing, missing_types
+from .constraints import adapt_constraints
 from .context import NumbaStepContext
 from .effects import COMPILED, PAIRLESS
 
 VARIANTS = ("numba",)
 
 
-__all__ = ["NumbaStepContext", "adapt", "missing", "missing_types", "COMPILED", "PAIRLESS", "VARIANTS"]
+__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS", "VARIANTS"]

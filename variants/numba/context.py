@@ -1,8 +1,9 @@
 """NumbaStepContext: the reference StepContext with the neighbour search, the summation density, the
 continuity density rate and the Adami 2012 wall fields (pressure, density, no-slip velocity) done by
-compiled loops over the CSR rows; formulas and sources as in reference.context and reference.boundaries.
-The EOS is the reference's. ``pairs`` (the reference's Pairs) is built from the CSR lists only when a
-reference effect asks for it (fallback), so such an effect sees exactly what it would in the reference."""
+compiled loops over the Verlet candidate rows (``lists``; each loop skips the candidates beyond the
+support); formulas and sources as in reference.context and reference.boundaries. The EOS is the
+reference's. ``pairs`` (the reference's Pairs) is built from exact CSR lists only when a reference
+effect asks for it (fallback), so such an effect sees exactly what it would in the reference."""
 
 from __future__ import annotations
 
@@ -14,13 +15,13 @@ from reference.context import StepContext
 
 from reference.boundaries import BoundaryAdami2012
 
-from .jit import njit_parallel, prange
+from .jit import njit, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
-from .neighbours import CSR, VerletLists
+from .neighbours import CSR, PairLists, VerletLists, pair_offset
 
 
 @njit_parallel
-def summation_density(offsets, nbr, distance, mass, kid, k, H):
+def summation_density(offsets, nbr, x, wrap, length, support2, mass, kid, k, H):
     """rho_i = m_i W(0) + sum_j m_j W(|r_ij|) (paper eq. 7, Müller 2003 eq. 3), kg/m^3."""
     n = len(offsets) - 1
     rho = np.empty(n)
@@ -28,15 +29,18 @@ def summation_density(offsets, nbr, distance, mass, kid, k, H):
     for i in prange(n):
         s = mass[i] * w0
         for q in range(offsets[i], offsets[i + 1]):
-            s += mass[nbr[q]] * value(kid, k, H, distance[q])
+            j = nbr[q]
+            d2 = pair_offset(x, i, j, wrap, length)[3]
+            if d2 < support2:
+                s += mass[j] * value(kid, k, H, np.sqrt(d2))
         rho[i] = s
     return rho
 
 
 @njit_parallel
-def density_rate(offsets, nbr, r_ij, distance, fluid, mass, v, kid, k, H):
+def density_rate(offsets, nbr, x, wrap, length, support2, fluid, mass, v, kid, k, H):
     """d rho_i / dt = sum_j m_j (v_i - v_j) . grad_i W_ij (Monaghan 1992 eq. 2.8), fluid rows; kg/m^3/s."""
-    n, d = len(offsets) - 1, r_ij.shape[1]
+    n, d = len(offsets) - 1, len(length)
     out = np.zeros(n)
     for i in prange(n):
         if not fluid[i]:
@@ -44,20 +48,22 @@ def density_rate(offsets, nbr, r_ij, distance, fluid, mass, v, kid, k, H):
         s = 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
-            g = gradient_factor(kid, k, H, distance[q])
-            dot = 0.0
-            for m in range(d):
-                dot += (v[i, m] - v[j, m]) * r_ij[q, m]
-            s += mass[j] * dot * g
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            dot = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+            if d == 3:
+                dot += (v[i, 2] - v[j, 2]) * r2
+            s += mass[j] * dot * gradient_factor(kid, k, H, np.sqrt(d2))
         out[i] = s
     return out
 
 
 @njit_parallel
-def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H):
+def adami_wall_sums(offsets, nbr, x, wrap, length, support2, fluid, rho, p, v, g, kid, k, H):
     """Per wall particle w, over its fluid neighbours f (Adami 2012 eqs. 22, 27):
     sum W, sum p_f W + rho_f (g . r_wf) W, and sum v_f W."""
-    n, d = len(offsets) - 1, r_ij.shape[1]
+    n, d = len(offsets) - 1, len(length)
     sum_w = np.zeros(n)
     sum_p = np.zeros(n)
     sum_v = np.zeros((n, d))
@@ -68,10 +74,13 @@ def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H
             f = nbr[q]
             if not fluid[f]:
                 continue
-            W = value(kid, k, H, distance[q])
-            g_dot_r = 0.0
-            for m in range(d):
-                g_dot_r += r_ij[q, m] * g[m]
+            r0, r1, r2, d2 = pair_offset(x, w, f, wrap, length)
+            if d2 >= support2:
+                continue
+            W = value(kid, k, H, np.sqrt(d2))
+            g_dot_r = r0 * g[0] + r1 * g[1]
+            if d == 3:
+                g_dot_r += r2 * g[2]
             sum_w[w] += W
             sum_p[w] += p[f] * W + rho[f] * g_dot_r * W
             for m in range(d):
@@ -80,48 +89,77 @@ def adami_wall_sums(offsets, nbr, r_ij, distance, fluid, rho, p, v, g, kid, k, H
 
 
 @njit_parallel
-def colour_sums(offsets, nbr, r_ij, distance, fluid, volume, kid, k, H, lid, kl, dim):
+def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, H, lid, kl, dim):
     """Müller 2003 §3.3 over fluid neighbours j (V_j = m_j / rho_j): c_i = sum_j V_j W_ij (+ own term for
     fluid i), n_i = sum_j V_j grad W_ij, lap_i = sum_j V_j lap W_ij (+ own term); as reference.context."""
-    n, d = len(offsets) - 1, r_ij.shape[1]
+    n, d = len(offsets) - 1, len(length)
     c = np.zeros(n)
     normal = np.zeros((n, d))
     lap = np.zeros(n)
     w0 = value(kid, k, H, 0.0)
     l0 = laplacian(lid, kl, H, dim, 0.0)
     for i in prange(n):
-        sc, sl = 0.0, 0.0
+        sc, sl, n0, n1, n2 = 0.0, 0.0, 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
             if not fluid[j]:
                 continue
-            r = distance[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            r = np.sqrt(d2)
             sc += volume[j] * value(kid, k, H, r)
             g = volume[j] * gradient_factor(kid, k, H, r)
-            for m in range(d):
-                normal[i, m] += g * r_ij[q, m]
+            n0 += g * r0
+            n1 += g * r1
+            n2 += g * r2
             sl += volume[j] * laplacian(lid, kl, H, dim, r)
         if fluid[i]:
             sc += volume[i] * w0
             sl += volume[i] * l0
         c[i] = sc
         lap[i] = sl
+        normal[i, 0] = n0
+        normal[i, 1] = n1
+        if d == 3:
+            normal[i, 2] = n2
     return c, normal, lap
 
 
+@njit
+def max_fluid_norm(vectors, fluid):
+    """max_i |vectors_i| over fluid rows (the reference's sum of squares, then the root of the largest)."""
+    best = 0.0
+    for i in range(len(fluid)):
+        if fluid[i]:
+            s = 0.0
+            for m in range(vectors.shape[1]):
+                s += vectors[i, m] * vectors[i, m]
+            best = max(best, s)
+    return np.sqrt(best)
+
+
 class NumbaStepContext(StepContext):
+    def max_fluid_norm(self, vectors):
+        return float(max_fluid_norm(np.ascontiguousarray(vectors), self.state.fluid))
+
     @cached_property
-    def csr(self) -> CSR:
-        """This evaluation's exact neighbour lists, from the simulation's Verlet lists (kept on the
+    def lists(self) -> PairLists:
+        """This evaluation's neighbour candidates, from the simulation's Verlet lists (kept on the
         settings object between evaluations; rebuilt when the particles have moved far enough)."""
         self._mark("pairs")
         s = self.settings
         st = self.state
         active = None if np.all(st.fluid) else st.fluid
-        lists = getattr(s, "verlet_lists", None)
-        if lists is None:
-            lists = s.verlet_lists = VerletLists()
-        return lists.find(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
+        verlet = getattr(s, "verlet_lists", None)
+        if verlet is None:
+            verlet = s.verlet_lists = VerletLists()
+        return verlet.update(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
+
+    @cached_property
+    def csr(self) -> CSR:
+        """The exact CSR lists of this evaluation (for the reference's Pairs; the loops read ``lists``)."""
+        return self.lists.exact()
 
     @cached_property
     def pairs(self):
@@ -131,10 +169,10 @@ class NumbaStepContext(StepContext):
     def colour_field(self):
         """Compiled reference.context.StepContext.colour_field (poly6 colour kernel)."""
         self._mark("colour_field")
-        c, st = self.csr, self.state
+        st = self.state
         kernel = self.settings.colour_kernel
         volume = st.mass / self.density
-        return colour_sums(c.offsets, c.j, c.r_ij, c.distance, st.fluid, volume, *kernel_args(kernel),
+        return colour_sums(*self.lists.args, st.fluid, volume, *kernel_args(kernel),
                            *laplacian_args(kernel)[:2], kernel.dim)
 
     @cached_property
@@ -144,16 +182,14 @@ class NumbaStepContext(StepContext):
         if self.settings.density_form == "continuity":
             rho = st.density.copy()
         else:
-            c = self.csr
-            rho = summation_density(c.offsets, c.j, c.distance, st.mass, *kernel_args(self.density_kernel))
+            rho = summation_density(*self.lists.args, st.mass, *kernel_args(self.density_kernel))
         p = self.eos.pressure(rho)
         b = self.settings.boundary
         if b is not None and not np.all(st.fluid):
             if type(b) is not BoundaryAdami2012:
                 return b.wall_pressure_density(self, rho, p)
-            c = self.csr
             g = np.asarray(b.body_acceleration(st.time), dtype=np.float64)
-            sum_w, sum_p, sum_v = adami_wall_sums(c.offsets, c.j, c.r_ij, c.distance, st.fluid, rho, p,
+            sum_w, sum_p, sum_v = adami_wall_sums(*self.lists.args, st.fluid, rho, p,
                                                   st.velocity, g, *kernel_args(self.density_kernel))
             self._wall_sums = (sum_w, sum_v)
             wall = ~st.fluid
@@ -170,8 +206,8 @@ class NumbaStepContext(StepContext):
     @cached_property
     def density_rate(self):
         self._mark("density_rate")
-        c, st = self.csr, self.state
-        return density_rate(c.offsets, c.j, c.r_ij, c.distance, st.fluid, st.mass, st.velocity,
+        st = self.state
+        return density_rate(*self.lists.args, st.fluid, st.mass, st.velocity,
                             *kernel_args(self.density_kernel))
 
     @cached_property

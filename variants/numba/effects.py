@@ -2,7 +2,7 @@
 
 Each class subclasses the reference effect (same parameters, same time-step limits, the formulas and
 sources in reference/effects/<name>.py) and replaces only ``acceleration`` by a prange loop over the
-fluid particles' CSR rows. Wall rows are zero, as in the reference.
+fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows are zero, as in the reference.
 """
 
 from __future__ import annotations
@@ -18,83 +18,121 @@ from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2
 from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
 
-from .jit import njit_parallel, prange
+from .jit import njit, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args
+from .neighbours import pair_offset
 
 MONAGHAN, MUELLER = 0, 1
 
 
 @njit_parallel
-def _pressure(offsets, nbr, r_ij, distance, fluid, mass, rho, p, form, kid, k, H):
-    d = r_ij.shape[1]
-    a = np.zeros((len(offsets) - 1, d))
-    for i in prange(len(offsets) - 1):
+def _pressure(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, form, kid, k, H):
+    n, d = len(offsets) - 1, len(length)
+    a = np.zeros((n, d))
+    p_rho2 = p / rho**2  # Monaghan: p_i / rho_i^2, once per particle rather than per pair
+    inv_rho = 1.0 / rho
+    for i in prange(n):
         if not fluid[i]:
             continue
+        a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
             if form == MONAGHAN:  # Monaghan 1992 eq. 3.3
-                c = p[i] / rho[i] ** 2 + p[j] / rho[j] ** 2
-            else:  # Müller 2003 eq. 10, divided by rho_i
-                c = (p[i] + p[j]) / (2.0 * rho[i] * rho[j])
-            f = -mass[j] * c * gradient_factor(kid, k, H, distance[q])
-            for m in range(d):
-                a[i, m] += f * r_ij[q, m]
+                c = p_rho2[i] + p_rho2[j]
+            else:  # Müller 2003 eq. 10, divided by rho_i: (p_i + p_j) / (2 rho_i rho_j)
+                c = 0.5 * (p[i] + p[j]) * inv_rho[i] * inv_rho[j]
+            f = -mass[j] * c * gradient_factor(kid, k, H, np.sqrt(d2))
+            a0 += f * r0
+            a1 += f * r1
+            a2 += f * r2
+        _store(a, i, a0, a1, a2)
     return a
 
 
-@njit_parallel
-def _artificial_viscosity(offsets, nbr, r_ij, distance, fluid, mass, rho, v, h, alpha, beta, c, guard, kid, k, H):
-    d = r_ij.shape[1]
-    a = np.zeros((len(offsets) - 1, d))
-    for i in prange(len(offsets) - 1):
-        if not fluid[i]:
-            continue
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            vr = 0.0
-            for m in range(d):
-                vr += (v[i, m] - v[j, m]) * r_ij[q, m]
-            mu = h * min(vr, 0.0) / (distance[q] ** 2 + guard * h * h)
-            pi_ij = (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
-            f = -mass[j] * pi_ij * gradient_factor(kid, k, H, distance[q])
-            for m in range(d):
-                a[i, m] += f * r_ij[q, m]
-    return a
+@njit
+def _store(a, i, a0, a1, a2):
+    a[i, 0] = a0
+    a[i, 1] = a1
+    if a.shape[1] == 3:
+        a[i, 2] = a2
 
 
 @njit_parallel
-def _morris(offsets, nbr, r_ij, distance, fluid, mass, rho, v, h, mu, guard, kid, k, H):
-    d = r_ij.shape[1]
-    a = np.zeros((len(offsets) - 1, d))
-    for i in prange(len(offsets) - 1):
-        if not fluid[i]:
-            continue
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            g = gradient_factor(kid, k, H, distance[q])
-            r_dot_grad = 0.0
-            for m in range(d):
-                r_dot_grad += r_ij[q, m] * r_ij[q, m] * g
-            coeff = mass[j] * 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (distance[q] ** 2 + guard * h * h))
-            for m in range(d):
-                a[i, m] += coeff * (v[i, m] - v[j, m])
-    return a
-
-
-@njit_parallel
-def _mueller_viscosity(offsets, nbr, distance, fluid, mass, rho, v, mu, kid, kl, H, dim):
-    """a_i = mu sum_j m_j (v_j - v_i) / (rho_j rho_i) lap W_ij (Müller 2003 eq. 14 / rho_i), fluid rows."""
-    n, d = len(offsets) - 1, v.shape[1]
+def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, h, alpha, beta, c, guard,
+                          kid, k, H):
+    n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
     for i in prange(n):
         if not fluid[i]:
             continue
+        a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
-            coeff = mu * mass[j] / (rho[j] * rho[i]) * laplacian(kid, kl, H, dim, distance[q])
-            for m in range(d):
-                a[i, m] += coeff * (v[j, m] - v[i, m])
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+            if d == 3:
+                vr += (v[i, 2] - v[j, 2]) * r2
+            if vr >= 0.0:  # approaching pairs only: Pi_ij = 0 otherwise
+                continue
+            mu = h * vr / (d2 + guard * h * h)
+            pi_ij = (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+            f = -mass[j] * pi_ij * gradient_factor(kid, k, H, np.sqrt(d2))
+            a0 += f * r0
+            a1 += f * r1
+            a2 += f * r2
+        _store(a, i, a0, a1, a2)
+    return a
+
+
+@njit_parallel
+def _morris(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, h, mu, guard, kid, k, H):
+    n, d = len(offsets) - 1, len(length)
+    a = np.zeros((n, d))
+    for i in prange(n):
+        if not fluid[i]:
+            continue
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            g = gradient_factor(kid, k, H, np.sqrt(d2))
+            r_dot_grad = r0 * r0 * g + r1 * r1 * g + r2 * r2 * g
+            coeff = mass[j] * 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (d2 + guard * h * h))
+            a0 += coeff * (v[i, 0] - v[j, 0])
+            a1 += coeff * (v[i, 1] - v[j, 1])
+            if d == 3:
+                a2 += coeff * (v[i, 2] - v[j, 2])
+        _store(a, i, a0, a1, a2)
+    return a
+
+
+@njit_parallel
+def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, mu, kid, kl, H, dim):
+    """a_i = mu sum_j m_j (v_j - v_i) / (rho_j rho_i) lap W_ij (Müller 2003 eq. 14 / rho_i), fluid rows."""
+    n, d = len(offsets) - 1, len(length)
+    a = np.zeros((n, d))
+    for i in prange(n):
+        if not fluid[i]:
+            continue
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            d2 = pair_offset(x, i, j, wrap, length)[3]
+            if d2 >= support2:
+                continue
+            coeff = mu * mass[j] / (rho[j] * rho[i]) * laplacian(kid, kl, H, dim, np.sqrt(d2))
+            a0 += coeff * (v[j, 0] - v[i, 0])
+            a1 += coeff * (v[j, 1] - v[i, 1])
+            if d == 3:
+                a2 += coeff * (v[j, 2] - v[i, 2])
+        _store(a, i, a0, a1, a2)
     return a
 
 
@@ -102,8 +140,8 @@ class PressureMonaghan1992Numba(PressureMonaghan1992):
     form = MONAGHAN
 
     def acceleration(self, ctx):
-        c, st = ctx.csr, ctx.state
-        return _pressure(c.offsets, c.j, c.r_ij, c.distance, st.fluid, st.mass, ctx.density, ctx.pressure,
+        st = ctx.state
+        return _pressure(*ctx.lists.args, st.fluid, st.mass, ctx.density, ctx.pressure,
                          self.form, *kernel_args(self.kernel))
 
 
@@ -114,24 +152,24 @@ class PressureMueller2003Numba(PressureMueller2003):
 
 class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
     def acceleration(self, ctx):
-        c, st = ctx.csr, ctx.state
-        return _artificial_viscosity(c.offsets, c.j, c.r_ij, c.distance, st.fluid, st.mass, ctx.density, st.velocity,
+        st = ctx.state
+        return _artificial_viscosity(*ctx.lists.args, st.fluid, st.mass, ctx.density, st.velocity,
                                      ctx.smoothing_length, self.alpha, self.beta, float(ctx.eos.sound_speed), AV_GUARD,
                                      *kernel_args(self.kernel))
 
 
 class ViscosityMorris1997Numba(ViscosityMorris1997):
     def acceleration(self, ctx):
-        c, st = ctx.csr, ctx.state
-        return _morris(c.offsets, c.j, c.r_ij, c.distance, st.fluid, st.mass, ctx.density,
+        st = ctx.state
+        return _morris(*ctx.lists.args, st.fluid, st.mass, ctx.density,
                        np.ascontiguousarray(ctx.viscous_velocity), ctx.smoothing_length, self.mu, MORRIS_GUARD,
                        *kernel_args(self.kernel))
 
 
 class ViscosityMueller2003Numba(ViscosityMueller2003):
     def acceleration(self, ctx):
-        c, st = ctx.csr, ctx.state
-        return _mueller_viscosity(c.offsets, c.j, c.distance, st.fluid, st.mass, ctx.density,
+        st = ctx.state
+        return _mueller_viscosity(*ctx.lists.args, st.fluid, st.mass, ctx.density,
                                   np.ascontiguousarray(ctx.viscous_velocity), self.mu, *laplacian_args(self.kernel))
 
 

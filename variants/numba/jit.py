@@ -27,5 +27,8 @@ FLAGS = {"cache": MODE == "float64", "fastmath": MODE == "fastmath", "error_mode
 REAL = np.float32 if MODE == "float32" else np.float64  # positions of the search and the neighbour lists
 
 njit = numba.njit(**FLAGS)
+# small helpers called once per pair (kernels, pair offsets): inlined into the loops at numba's IR level;
+# called as functions they cost about three times the loop's own arithmetic (measured at 2D 100k)
+njit_inline = numba.njit(inline="always", **FLAGS)
 njit_parallel = numba.njit(parallel=True, **FLAGS)
 prange = numba.prange

@@ -8,6 +8,12 @@ sums of the counts, write them. Row i of the CSR lists (``offsets[i]:offsets[i+1
 reference); a periodic axis shorter than three cells visits each of its cells once. Pairs of two
 inactive particles (wall-wall) are left out, as in reference.neighbours.find_pairs.
 
+``PairLists`` are what the compiled loops read: the Verlet candidate rows (every pair within
+H (1 + skin)) and the positions; each loop computes r_ij = x_i - x_j (``pair_offset``) and skips the
+candidates with |r_ij| >= H, so no exact list is written in a step (writing j, r_ij and |r_ij| of every
+pair cost a third of a step at 100k particles). The exact CSR lists are built from them only when a
+reference effect needs the reference's Pairs (fallback).
+
 The rows are in the reference particle order (the state is never permuted), so the variant takes and
 returns the reference state unchanged; ``to_pairs`` gives the reference's Pairs of the same set.
 """
@@ -20,7 +26,7 @@ import numpy as np
 
 from reference.neighbours import Pairs
 
-from .jit import REAL, njit, njit_parallel, prange
+from .jit import REAL, njit, njit_inline, njit_parallel, prange
 
 
 @dataclass
@@ -145,18 +151,20 @@ def _visit(i, position, support2, ncell, periodic, length, cells, start, order, 
                         if write:
                             q = base + count
                             out_j[q] = j
-                            out_r[q, 0] = r0
-                            out_r[q, 1] = r1
-                            if d == 3:
-                                out_r[q, 2] = r2
-                            out_d[q] = np.sqrt(dist2)
+                            if out_d.shape[0] > 0:  # candidate lists keep j only
+                                out_r[q, 0] = r0
+                                out_r[q, 1] = r1
+                                if d == 3:
+                                    out_r[q, 2] = r2
+                                out_d[q] = np.sqrt(dist2)
                         count += 1
     return count
 
 
 @njit_parallel
-def _search(position, support, ncell, periodic, length, cells, start, order, active):
-    """Two passes in cell order (neighbouring particles are processed together): count, then write."""
+def _search(position, support, ncell, periodic, length, cells, start, order, active, offsets_too):
+    """Two passes in cell order (neighbouring particles are processed together): count, then write
+    (j, and r_ij and |r_ij| when ``offsets_too``)."""
     n, d = position.shape
     support2 = support * support
     counts = np.zeros(n, np.int64)
@@ -172,8 +180,9 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
         offsets[i + 1] = offsets[i] + counts[i]
     m = offsets[n]
     out_j = np.empty(m, np.int64)
-    out_r = np.empty((m, d), position.dtype)  # float32 lists in the numba_float32 variant
-    out_d = np.empty(m, position.dtype)
+    mo = m if offsets_too else 0
+    out_r = np.empty((mo, d), position.dtype)  # float32 lists in the numba_float32 variant
+    out_d = np.empty(mo, position.dtype)
     for s in prange(n):
         i = order[s]
         _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
@@ -182,8 +191,10 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
 
 
 def find_neighbours(position: np.ndarray, support_radius: float, periodic_lengths: np.ndarray | None = None,
-                    periodic_lower: np.ndarray | None = None, active: np.ndarray | None = None) -> CSR:
-    """CSR neighbour lists with the arguments of reference.neighbours.find_pairs."""
+                    periodic_lower: np.ndarray | None = None, active: np.ndarray | None = None,
+                    offsets_too: bool = True) -> CSR:
+    """CSR neighbour lists with the arguments of reference.neighbours.find_pairs (without ``offsets_too``
+    only j: r_ij and distance are empty)."""
     position = np.ascontiguousarray(position, dtype=REAL)
     n, d = position.shape
     lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
@@ -202,27 +213,44 @@ def find_neighbours(position: np.ndarray, support_radius: float, periodic_length
             cell[k] = support_radius
     act = np.ones(n, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
     cells, start, order = _bin(position, lower, cell, ncell, periodic, lengths)
-    offsets, j, r, dist = _search(position, float(support_radius), ncell, periodic, lengths, cells, start, order, act)
+    offsets, j, r, dist = _search(position, float(support_radius), ncell, periodic, lengths, cells, start, order, act,
+                                 offsets_too)
     return CSR(offsets, j, r, dist)
 
 
+@njit_inline
+def pair_offset(x, i, j, wrap, length):
+    """(r_ij components, |r_ij|^2): r_ij = x_i - x_j in m, minimum image on the periodic axes (as
+    reference.neighbours) when ``wrap``. ``length`` is a tuple of the d periods (0 on bounded axes), so
+    the dimension is a compile-time constant (one compiled loop per dimension, with the third component
+    gone in 2D: about twice as fast as a loop over a run-time d); the third component is 0 in 2D."""
+    d = len(length)
+    r0 = x[i, 0] - x[j, 0]
+    r1 = x[i, 1] - x[j, 1]
+    r2 = 0.0
+    if d == 3:
+        r2 = x[i, 2] - x[j, 2]
+    if wrap:
+        if length[0] > 0.0:
+            r0 -= length[0] * np.round(r0 / length[0])
+        if length[1] > 0.0:
+            r1 -= length[1] * np.round(r1 / length[1])
+        if d == 3:
+            L2 = length[d - 1]  # (a constant index 2 would not type in the 2D compilation)
+            if L2 > 0.0:
+                r2 -= L2 * np.round(r2 / L2)
+    return r0, r1, r2, r0 * r0 + r1 * r1 + r2 * r2
+
+
 @njit_parallel
-def _filter(position, support, periodic, length, cand_offsets, cand_j):
+def _filter(x, support2, wrap, length, cand_offsets, cand_j):
     """The exact lists (|r_ij| < H) from candidate lists: count, prefix sums, write; rows keep their order."""
-    n, d = position.shape
-    support2 = support * support
+    n, d = x.shape[0], len(length)
     counts = np.zeros(n, np.int64)
     for i in prange(n):
         c = 0
         for q in range(cand_offsets[i], cand_offsets[i + 1]):
-            j = cand_j[q]
-            dist2 = 0.0
-            for k in range(d):
-                r = position[i, k] - position[j, k]
-                if periodic[k]:
-                    r -= length[k] * np.round(r / length[k])
-                dist2 += r * r
-            if dist2 < support2:
+            if pair_offset(x, i, cand_j[q], wrap, length)[3] < support2:
                 c += 1
         counts[i] = c
     offsets = np.zeros(n + 1, np.int64)
@@ -230,25 +258,20 @@ def _filter(position, support, periodic, length, cand_offsets, cand_j):
         offsets[i + 1] = offsets[i] + counts[i]
     m = offsets[n]
     out_j = np.empty(m, np.int64)
-    out_r = np.empty((m, d), position.dtype)
-    out_d = np.empty(m, position.dtype)
+    out_r = np.empty((m, d), x.dtype)
+    out_d = np.empty(m, x.dtype)
     for i in prange(n):
         w = offsets[i]
-        r = np.empty(3, position.dtype)  # this row's offset, written only for an accepted pair (rows are written in parallel)
         for q in range(cand_offsets[i], cand_offsets[i + 1]):
             j = cand_j[q]
-            dist2 = 0.0
-            for k in range(d):
-                rk = position[i, k] - position[j, k]
-                if periodic[k]:
-                    rk -= length[k] * np.round(rk / length[k])
-                r[k] = rk
-                dist2 += rk * rk
-            if dist2 < support2:
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 < support2:
                 out_j[w] = j
-                for k in range(d):
-                    out_r[w, k] = r[k]
-                out_d[w] = np.sqrt(dist2)
+                out_r[w, 0] = r0
+                out_r[w, 1] = r1
+                if d == 3:
+                    out_r[w, 2] = r2
+                out_d[w] = np.sqrt(d2)
                 w += 1
     return offsets, out_j, out_r, out_d
 
@@ -268,10 +291,33 @@ def _max_displacement(position, reference, periodic, length):
     return np.sqrt(worst.max()) if n else 0.0
 
 
+@dataclass
+class PairLists:
+    """What the compiled loops read: candidate rows ``offsets[i]:offsets[i+1]`` of ``j`` (a superset of
+    the pairs with |r_ij| < H), the positions ``x`` (REAL), whether any axis is periodic, the periods
+    (a tuple of d floats, 0 on bounded axes) and H^2. ``args`` is the tuple the loops take first:
+    (offsets, j, x, wrap, length, H^2)."""
+
+    offsets: np.ndarray
+    j: np.ndarray
+    x: np.ndarray
+    wrap: bool
+    length: tuple
+    support2: float
+
+    @property
+    def args(self) -> tuple:
+        return self.offsets, self.j, self.x, self.wrap, self.length, self.support2
+
+    def exact(self) -> CSR:
+        """The exact CSR lists (j, r_ij, |r_ij| for |r_ij| < H), for the reference's Pairs."""
+        return CSR(*_filter(self.x, self.support2, self.wrap, self.length, self.offsets, self.j))
+
+
 class VerletLists:
     """Candidate lists within H (1 + skin), rebuilt by the cell list only when some particle has moved
-    more than skin H / 2 since the last build (then no pair can have entered the support unseen); each
-    step filters them to the exact |r_ij| < H lists. The pair set equals a fresh search's every step."""
+    more than skin H / 2 since the last build (then no pair can have entered the support unseen); the
+    loops skip the candidates beyond H, so the pair set they see equals a fresh search's every step."""
 
     def __init__(self, skin: float = 0.15):
         self.skin = skin
@@ -281,7 +327,7 @@ class VerletLists:
         self.builds = 0
         self.steps = 0
 
-    def find(self, position, support_radius, periodic_lengths, periodic_lower, active) -> CSR:
+    def update(self, position, support_radius, periodic_lengths, periodic_lower, active) -> PairLists:
         position = np.ascontiguousarray(position, dtype=REAL)
         n, d = position.shape
         lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
@@ -293,9 +339,14 @@ class VerletLists:
                  or _max_displacement(position, self.built_at, periodic, lengths) > 0.5 * self.skin * support_radius)
         if stale:
             self.candidates = find_neighbours(position, support_radius * (1.0 + self.skin), periodic_lengths,
-                                              periodic_lower, active)
+                                              periodic_lower, active, offsets_too=False)
             self.built_at = position.copy()
             self.active = None if active is None else active.copy()
             self.builds += 1
         c = self.candidates
-        return CSR(*_filter(position, float(support_radius), periodic, lengths, c.offsets, c.j))
+        return PairLists(c.offsets, c.j, position, bool(periodic.any()), tuple(float(v) for v in lengths),
+                         float(support_radius) ** 2)
+
+    def find(self, position, support_radius, periodic_lengths, periodic_lower, active) -> CSR:
+        """The exact CSR lists of this step (update, then filter)."""
+        return self.update(position, support_radius, periodic_lengths, periodic_lower, active).exact()

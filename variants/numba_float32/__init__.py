@@ -14,7 +14,8 @@ MODE = "float32"
 __path__ = [os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "numba")]
 
 from .adapt import adapt, missing, missing_types  # noqa: E402
+from .constraints import adapt_constraints  # noqa: E402
 from .context import NumbaStepContext  # noqa: E402
 from .effects import COMPILED, PAIRLESS  # noqa: E402
 
-__all__ = ["NumbaStepContext", "adapt", "missing", "missing_types", "COMPILED", "PAIRLESS"]
+__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS"]

@@ -9,8 +9,6 @@ conserved. Imposes the acoustic CFL limit dt <= C_cfl h^ / (c + |v|_max) (Monagh
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..params import Param
 from ..smoothing_kernels import KERNELS, make_kernel
 from .base import Effect

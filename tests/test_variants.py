@@ -196,3 +196,26 @@ def test_surface_tension_cases_match_the_reference(name):
         ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
     _compare(ref, var, MANY_STEPS_RTOL)
+
+
+@pytest.mark.parametrize("name", ["dam_break_2d", "dam_break_3d"])
+def test_fused_pressure_and_viscosity_equal_their_separate_loops(name):
+    """The one-pass pressure + artificial viscosity loop gives each effect's acceleration exactly (bit for
+    bit) as its own loop does, on a moving state with walls."""
+    from variants.numba import NumbaStepContext
+
+    case = load_case(name, tier="coarse")
+    sim = build(case, "numba")
+    for _ in range(30):
+        sim.step(case["time"]["end"])
+    pressure = next(e for e in sim.effects if e.name.startswith("pressure"))
+    viscosity = next(e for e in sim.effects if e.name.startswith("artificial_viscosity"))
+    assert pressure.fused_with is viscosity and viscosity.fused_with is pressure
+    ctx = NumbaStepContext(sim.state, sim.settings)
+    fused = (pressure.acceleration(ctx), viscosity.acceleration(ctx))
+    pressure.fused_with = viscosity.fused_with = None
+    ctx = NumbaStepContext(sim.state, sim.settings)
+    separate = (pressure.acceleration(ctx), viscosity.acceleration(ctx))
+    assert np.abs(separate[1]).max() > 0
+    np.testing.assert_array_equal(fused[0], separate[0])
+    np.testing.assert_array_equal(fused[1], separate[1])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .effects import COMPILED, PAIRLESS
+from .effects import COMPILED, FUSABLE_PRESSURE, PAIRLESS, ArtificialViscosityMonaghan1992Numba
 
 
 def missing(effects) -> list[str]:
@@ -26,4 +26,8 @@ def adapt(effects, info, fallback: bool) -> tuple[list, dict[str, str]]:
         else:
             out.append(e)
             impl[e.name] = "shared (no neighbour sums)" if e.name in PAIRLESS else "reference"
+    pressure = [e for e in out if isinstance(e, FUSABLE_PRESSURE)]
+    viscosity = [e for e in out if isinstance(e, ArtificialViscosityMonaghan1992Numba)]
+    if len(pressure) == 1 and len(viscosity) == 1:  # one pass over the pairs for both
+        pressure[0].fused_with, viscosity[0].fused_with = viscosity[0], pressure[0]
     return out, impl

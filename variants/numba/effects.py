@@ -2,7 +2,10 @@
 
 Each class subclasses the reference effect (same parameters, same time-step limits, the formulas and
 sources in reference/effects/<name>.py) and replaces only ``acceleration`` by a prange loop over the
-fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows are zero, as in the reference.
+fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows
+are zero, as in the reference. A case with one pressure effect and the artificial viscosity has both
+computed in one pass over the pairs (``_pressure_and_viscosity``, linked by ``adapt``): the same terms in
+the same order as their separate loops, so each effect's acceleration is unchanged, bit for bit.
 """
 
 from __future__ import annotations
@@ -18,18 +21,33 @@ from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2
 from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
 
-from .jit import njit, njit_parallel, prange
+from .jit import njit, njit_inline, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args
 from .neighbours import pair_offset
 
 MONAGHAN, MUELLER = 0, 1
 
 
+@njit_inline
+def _pressure_coefficient(form, p, p_rho2, inv_rho, i, j):
+    """Times -m_j grad W_ij, the pressure acceleration of the pair; Pa m^6/kg^2."""
+    if form == MONAGHAN:  # Monaghan 1992 eq. 3.3: p_i / rho_i^2 + p_j / rho_j^2
+        return p_rho2[i] + p_rho2[j]
+    return 0.5 * (p[i] + p[j]) * inv_rho[i] * inv_rho[j]  # Müller 2003 eq. 10 / rho_i: (p_i + p_j) / (2 rho_i rho_j)
+
+
+@njit_inline
+def _viscosity_coefficient(vr, d2, rho_i, rho_j, h, alpha, beta, c, guard):
+    """Pi_ij of an approaching pair (v_ij . r_ij = vr < 0; Monaghan 1992 eqs. 4.1-4.2), m^5/(kg s^2)."""
+    mu = h * vr / (d2 + guard * h * h)
+    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
+
+
 @njit_parallel
 def _pressure(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, form, kid, k, H):
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
-    p_rho2 = p / rho**2  # Monaghan: p_i / rho_i^2, once per particle rather than per pair
+    p_rho2 = p / rho**2  # once per particle rather than per pair
     inv_rho = 1.0 / rho
     for i in prange(n):
         if not fluid[i]:
@@ -40,16 +58,53 @@ def _pressure(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, form
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
             if d2 >= support2:
                 continue
-            if form == MONAGHAN:  # Monaghan 1992 eq. 3.3
-                c = p_rho2[i] + p_rho2[j]
-            else:  # Müller 2003 eq. 10, divided by rho_i: (p_i + p_j) / (2 rho_i rho_j)
-                c = 0.5 * (p[i] + p[j]) * inv_rho[i] * inv_rho[j]
-            f = -mass[j] * c * gradient_factor(kid, k, H, np.sqrt(d2))
+            f = -mass[j] * _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * gradient_factor(kid, k, H, np.sqrt(d2))
             a0 += f * r0
             a1 += f * r1
             a2 += f * r2
         _store(a, i, a0, a1, a2)
     return a
+
+
+@njit_parallel
+def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, v, form, kid, k, H,
+                            h, alpha, beta, c, guard, vkid, vk, vH):
+    """_pressure and _artificial_viscosity in one pass over the pairs (the same terms in the same order,
+    so each result equals its own loop's exactly): both read the same neighbours, offsets and densities."""
+    n, d = len(offsets) - 1, len(length)
+    a = np.zeros((n, d))
+    b = np.zeros((n, d))
+    p_rho2 = p / rho**2
+    inv_rho = 1.0 / rho
+    same_kernel = vkid == kid and vk == k and vH == H
+    for i in prange(n):
+        if not fluid[i]:
+            continue
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        b0, b1, b2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            r = np.sqrt(d2)
+            g = gradient_factor(kid, k, H, r)
+            f = -mass[j] * _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * g
+            a0 += f * r0
+            a1 += f * r1
+            a2 += f * r2
+            vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+            if d == 3:
+                vr += (v[i, 2] - v[j, 2]) * r2
+            if vr < 0.0:
+                gv = g if same_kernel else gradient_factor(vkid, vk, vH, r)
+                f = -mass[j] * _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gv
+                b0 += f * r0
+                b1 += f * r1
+                b2 += f * r2
+        _store(a, i, a0, a1, a2)
+        _store(b, i, b0, b1, b2)
+    return a, b
 
 
 @njit
@@ -79,9 +134,8 @@ def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, 
                 vr += (v[i, 2] - v[j, 2]) * r2
             if vr >= 0.0:  # approaching pairs only: Pi_ij = 0 otherwise
                 continue
-            mu = h * vr / (d2 + guard * h * h)
-            pi_ij = (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
-            f = -mass[j] * pi_ij * gradient_factor(kid, k, H, np.sqrt(d2))
+            f = -mass[j] * _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gradient_factor(
+                kid, k, H, np.sqrt(d2))
             a0 += f * r0
             a1 += f * r1
             a2 += f * r2
@@ -136,10 +190,26 @@ def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho
     return a
 
 
+def _fused(ctx, pressure, viscosity):
+    """(pressure, artificial viscosity) accelerations of one fused pass, computed once per context."""
+    cache = ctx.__dict__.setdefault("_fused_pressure_viscosity", {})
+    key = (id(pressure), id(viscosity))
+    if key not in cache:
+        st = ctx.state
+        cache[key] = _pressure_and_viscosity(
+            *ctx.lists.args, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity, pressure.form,
+            *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
+            float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel))
+    return cache[key]
+
+
 class PressureMonaghan1992Numba(PressureMonaghan1992):
     form = MONAGHAN
+    fused_with = None  # the artificial viscosity twin of the same case (set by adapt): one pass for both
 
     def acceleration(self, ctx):
+        if self.fused_with is not None:
+            return _fused(ctx, self, self.fused_with)[0]
         st = ctx.state
         return _pressure(*ctx.lists.args, st.fluid, st.mass, ctx.density, ctx.pressure,
                          self.form, *kernel_args(self.kernel))
@@ -147,11 +217,16 @@ class PressureMonaghan1992Numba(PressureMonaghan1992):
 
 class PressureMueller2003Numba(PressureMueller2003):
     form = MUELLER
+    fused_with = None
     acceleration = PressureMonaghan1992Numba.acceleration
 
 
 class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
+    fused_with = None  # the pressure twin of the same case (set by adapt)
+
     def acceleration(self, ctx):
+        if self.fused_with is not None:
+            return _fused(ctx, self.fused_with, self)[1]
         st = ctx.state
         return _artificial_viscosity(*ctx.lists.args, st.fluid, st.mass, ctx.density, st.velocity,
                                      ctx.smoothing_length, self.alpha, self.beta, float(ctx.eos.sound_speed), AV_GUARD,
@@ -178,6 +253,8 @@ class SurfaceTensionMueller2003Numba(SurfaceTensionMueller2003):
     is the reference's per-particle arithmetic. The optional geometric curvature (normalised_normal)
     sums over ctx.fluid_pairs, which this variant builds from its CSR lists (the reference's code)."""
 
+
+FUSABLE_PRESSURE = (PressureMonaghan1992Numba, PressureMueller2003Numba)
 
 COMPILED = {cls.name: cls for cls in (PressureMonaghan1992Numba, PressureMueller2003Numba,
                                       ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba,

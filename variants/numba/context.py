@@ -38,13 +38,12 @@ def summation_density(offsets, nbr, x, wrap, length, support2, mass, kid, k, H):
 
 
 @njit_parallel
-def density_rate(offsets, nbr, x, wrap, length, support2, fluid, mass, v, kid, k, H):
+def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k, H):
     """d rho_i / dt = sum_j m_j (v_i - v_j) . grad_i W_ij (Monaghan 1992 eq. 2.8), fluid rows; kg/m^3/s."""
     n, d = len(offsets) - 1, len(length)
     out = np.zeros(n)
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         s = 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
@@ -60,16 +59,15 @@ def density_rate(offsets, nbr, x, wrap, length, support2, fluid, mass, v, kid, k
 
 
 @njit_parallel
-def adami_wall_sums(offsets, nbr, x, wrap, length, support2, fluid, rho, p, v, g, kid, k, H):
+def adami_wall_sums(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, p, v, g, kid, k, H):
     """Per wall particle w, over its fluid neighbours f (Adami 2012 eqs. 22, 27):
     sum W, sum p_f W + rho_f (g . r_wf) W, and sum v_f W."""
     n, d = len(offsets) - 1, len(length)
     sum_w = np.zeros(n)
     sum_p = np.zeros(n)
     sum_v = np.zeros((n, d))
-    for w in prange(n):
-        if fluid[w]:
-            continue
+    for row in prange(len(walls)):
+        w = walls[row]
         for q in range(offsets[w], offsets[w + 1]):
             f = nbr[q]
             if not fluid[f]:
@@ -157,6 +155,11 @@ class NumbaStepContext(StepContext):
         return verlet.update(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
 
     @cached_property
+    def fluid_rows(self) -> np.ndarray:
+        """Indices of the fluid particles: the rows the force loops run over."""
+        return np.flatnonzero(self.state.fluid)
+
+    @cached_property
     def csr(self) -> CSR:
         """The exact CSR lists of this evaluation (for the reference's Pairs; the loops read ``lists``)."""
         return self.lists.exact()
@@ -189,7 +192,7 @@ class NumbaStepContext(StepContext):
             if type(b) is not BoundaryAdami2012:
                 return b.wall_pressure_density(self, rho, p)
             g = np.asarray(b.body_acceleration(st.time), dtype=np.float64)
-            sum_w, sum_p, sum_v = adami_wall_sums(*self.lists.args, st.fluid, rho, p,
+            sum_w, sum_p, sum_v = adami_wall_sums(*self.lists.args, np.flatnonzero(~st.fluid), st.fluid, rho, p,
                                                   st.velocity, g, *kernel_args(self.density_kernel))
             self._wall_sums = (sum_w, sum_v)
             wall = ~st.fluid
@@ -207,7 +210,7 @@ class NumbaStepContext(StepContext):
     def density_rate(self):
         self._mark("density_rate")
         st = self.state
-        return density_rate(*self.lists.args, st.fluid, st.mass, st.velocity,
+        return density_rate(*self.lists.args, self.fluid_rows, st.mass, st.velocity,
                             *kernel_args(self.density_kernel))
 
     @cached_property

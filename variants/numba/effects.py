@@ -44,14 +44,13 @@ def _viscosity_coefficient(vr, d2, rho_i, rho_j, h, alpha, beta, c, guard):
 
 
 @njit_parallel
-def _pressure(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, form, kid, k, H):
+def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form, kid, k, H):
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
     p_rho2 = p / rho**2  # once per particle rather than per pair
     inv_rho = 1.0 / rho
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
@@ -67,7 +66,7 @@ def _pressure(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, form
 
 
 @njit_parallel
-def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, p, v, form, kid, k, H,
+def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, v, form, kid, k, H,
                             h, alpha, beta, c, guard, vkid, vk, vH):
     """_pressure and _artificial_viscosity in one pass over the pairs (the same terms in the same order,
     so each result equals its own loop's exactly): both read the same neighbours, offsets and densities."""
@@ -77,9 +76,8 @@ def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass
     p_rho2 = p / rho**2
     inv_rho = 1.0 / rho
     same_kernel = vkid == kid and vk == k and vH == H
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
         b0, b1, b2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
@@ -116,13 +114,12 @@ def _store(a, i, a0, a1, a2):
 
 
 @njit_parallel
-def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, h, alpha, beta, c, guard,
+def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, h, alpha, beta, c, guard,
                           kid, k, H):
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
@@ -144,12 +141,11 @@ def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, 
 
 
 @njit_parallel
-def _morris(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, h, mu, guard, kid, k, H):
+def _morris(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, h, mu, guard, kid, k, H):
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
@@ -168,13 +164,12 @@ def _morris(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, h, mu,
 
 
 @njit_parallel
-def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, fluid, mass, rho, v, mu, kid, kl, H, dim):
+def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, mu, kid, kl, H, dim):
     """a_i = mu sum_j m_j (v_j - v_i) / (rho_j rho_i) lap W_ij (Müller 2003 eq. 14 / rho_i), fluid rows."""
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
-    for i in prange(n):
-        if not fluid[i]:
-            continue
+    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
+        i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
@@ -197,7 +192,7 @@ def _fused(ctx, pressure, viscosity):
     if key not in cache:
         st = ctx.state
         cache[key] = _pressure_and_viscosity(
-            *ctx.lists.args, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity, pressure.form,
+            *ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure, st.velocity, pressure.form,
             *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
             float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel))
     return cache[key]
@@ -211,7 +206,7 @@ class PressureMonaghan1992Numba(PressureMonaghan1992):
         if self.fused_with is not None:
             return _fused(ctx, self, self.fused_with)[0]
         st = ctx.state
-        return _pressure(*ctx.lists.args, st.fluid, st.mass, ctx.density, ctx.pressure,
+        return _pressure(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure,
                          self.form, *kernel_args(self.kernel))
 
 
@@ -228,7 +223,7 @@ class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
         if self.fused_with is not None:
             return _fused(ctx, self.fused_with, self)[1]
         st = ctx.state
-        return _artificial_viscosity(*ctx.lists.args, st.fluid, st.mass, ctx.density, st.velocity,
+        return _artificial_viscosity(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, st.velocity,
                                      ctx.smoothing_length, self.alpha, self.beta, float(ctx.eos.sound_speed), AV_GUARD,
                                      *kernel_args(self.kernel))
 
@@ -236,7 +231,7 @@ class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
 class ViscosityMorris1997Numba(ViscosityMorris1997):
     def acceleration(self, ctx):
         st = ctx.state
-        return _morris(*ctx.lists.args, st.fluid, st.mass, ctx.density,
+        return _morris(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density,
                        np.ascontiguousarray(ctx.viscous_velocity), ctx.smoothing_length, self.mu, MORRIS_GUARD,
                        *kernel_args(self.kernel))
 
@@ -244,7 +239,7 @@ class ViscosityMorris1997Numba(ViscosityMorris1997):
 class ViscosityMueller2003Numba(ViscosityMueller2003):
     def acceleration(self, ctx):
         st = ctx.state
-        return _mueller_viscosity(*ctx.lists.args, st.fluid, st.mass, ctx.density,
+        return _mueller_viscosity(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density,
                                   np.ascontiguousarray(ctx.viscous_velocity), self.mu, *laplacian_args(self.kernel))
 
 

@@ -35,6 +35,7 @@ class CSR:
     j: np.ndarray         # (m,) int64
     r_ij: np.ndarray      # (m, d) m
     distance: np.ndarray  # (m,) m
+    longest: int = 0      # the longest row (find_neighbours)
 
     def to_pairs(self) -> Pairs:
         n = len(self.offsets) - 1
@@ -81,17 +82,30 @@ def _bin(position, lower, cell, ncell, periodic, length):
 
 @njit
 def _axis_range(c, nc, periodic):
-    """Cell offsets to visit along one axis: -1..1, or every cell once on a periodic axis of < 3 cells."""
-    if periodic and nc < 3:
-        return -c, nc - 1 - c
-    return -1, 1
+    """Cells to visit along one axis, as offsets from c: -1..1 clipped to the grid on a bounded axis;
+    -1..1 wrapped on a periodic one, or every cell once on a periodic axis of < 3 cells."""
+    if periodic:
+        if nc < 3:
+            return -c, nc - 1 - c
+        return -1, 1
+    return max(-1, -c), min(1, nc - 1 - c)
+
+
+COUNT, BUFFER, EXACT = 0, 1, 2  # what _visit does with the neighbours it finds
 
 
 @njit
-def _visit(i, position, support2, ncell, periodic, length, cells, start, order, active, out_j, out_r, out_d, base,
-           write):
-    """Count (write = False) or write the neighbours of particle i; returns the count."""
-    d = position.shape[1]
+def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active, out_j, out_r, out_d,
+           base, mode, capacity):
+    """The neighbours of particle i (= order[s]): COUNT them, or write j into a row of ``capacity`` slots
+    at ``base`` (BUFFER: branch-free, the test |r_ij| < H is a coin flip for the branch predictor; every
+    candidate is written, the next one overwrites it unless it was kept, so the row is right only while
+    count < capacity: one slot is scratch), or write j (and r_ij, |r_ij| if out_d is not empty) at
+    ``base`` (EXACT). Returns the whole count. ``xs`` and ``acts`` are the positions and activity in cell order, so each cell's
+    particles are contiguous in memory; an inactive (wall) particle skips the cells without active
+    particles, since it pairs only with those. ``length`` is a tuple (the dimension a compile-time
+    constant, as in pair_offset)."""
+    d = len(length)
     n0 = ncell[0]
     n1 = ncell[1]
     n2 = ncell[2] if d == 3 else 1
@@ -102,79 +116,99 @@ def _visit(i, position, support2, ncell, periodic, length, cells, start, order, 
     c2 = rem // n1 if d == 3 else 0
     p0, p1 = periodic[0], periodic[1]
     p2 = periodic[2] if d == 3 else False
+    wrap = p0 or p1 or p2
     lo0, hi0 = _axis_range(c0, n0, p0)
     lo1, hi1 = _axis_range(c1, n1, p1)
     lo2, hi2 = _axis_range(c2, n2, p2) if d == 3 else (0, 0)
-    xi0 = position[i, 0]
-    xi1 = position[i, 1]
-    xi2 = position[i, 2] if d == 3 else 0.0
+    xi0 = xs[s, 0]
+    xi1 = xs[s, 1]
+    xi2 = xs[s, 2] if d == 3 else 0.0
     L0, L1 = length[0], length[1]
-    L2 = length[2] if d == 3 else 0.0
-    act_i = active[i]
+    L2 = length[d - 1] if d == 3 else 0.0
+    act_i = acts[s]
     count = 0
     for o2 in range(lo2, hi2 + 1):
-        k2 = c2 + o2
-        if p2:
-            k2 %= n2
-        elif k2 < 0 or k2 >= n2:
-            continue
+        k2 = (c2 + o2) % n2 if p2 else c2 + o2
         for o1 in range(lo1, hi1 + 1):
-            k1 = c1 + o1
-            if p1:
-                k1 %= n1
-            elif k1 < 0 or k1 >= n1:
-                continue
+            k1 = (c1 + o1) % n1 if p1 else c1 + o1
             for o0 in range(lo0, hi0 + 1):
-                k0 = c0 + o0
-                if p0:
-                    k0 %= n0
-                elif k0 < 0 or k0 >= n0:
-                    continue
+                k0 = (c0 + o0) % n0 if p0 else c0 + o0
                 c = k0 + n0 * (k1 + n1 * k2)
-                for s in range(start[c], start[c + 1]):
-                    j = order[s]
-                    if j == i or not (act_i or active[j]):
-                        continue
-                    r0 = xi0 - position[j, 0]
-                    if p0:
-                        r0 -= L0 * np.round(r0 / L0)
-                    r1 = xi1 - position[j, 1]
-                    if p1:
-                        r1 -= L1 * np.round(r1 / L1)
-                    r2 = 0.0
-                    if d == 3:
-                        r2 = xi2 - position[j, 2]
+                if not act_i and cell_active[c] == 0:
+                    continue
+                for t in range(start[c], start[c + 1]):
+                    r0 = xi0 - xs[t, 0]
+                    r1 = xi1 - xs[t, 1]
+                    r2 = xi2 - xs[t, 2] if d == 3 else 0.0
+                    if wrap:
+                        if p0:
+                            r0 -= L0 * np.round(r0 / L0)
+                        if p1:
+                            r1 -= L1 * np.round(r1 / L1)
                         if p2:
                             r2 -= L2 * np.round(r2 / L2)
                     dist2 = r0 * r0 + r1 * r1 + r2 * r2
-                    if dist2 < support2:
-                        if write:
-                            q = base + count
-                            out_j[q] = j
-                            if out_d.shape[0] > 0:  # candidate lists keep j only
-                                out_r[q, 0] = r0
-                                out_r[q, 1] = r1
-                                if d == 3:
-                                    out_r[q, 2] = r2
-                                out_d[q] = np.sqrt(dist2)
-                        count += 1
+                    # self excluded, and pairs of two inactive particles
+                    keep = (dist2 < support2) & (t != s) & (act_i | acts[t])
+                    if mode == BUFFER:
+                        out_j[base + min(count, capacity - 1)] = order[t]
+                    elif mode == EXACT and keep:
+                        q = base + count
+                        out_j[q] = order[t]
+                        if out_d.shape[0] > 0:  # (candidate lists keep j only)
+                            out_r[q, 0] = r0
+                            out_r[q, 1] = r1
+                            if d == 3:
+                                out_r[q, 2] = r2
+                            out_d[q] = np.sqrt(dist2)
+                    count += 1 if keep else 0
     return count
 
 
 @njit_parallel
-def _search(position, support, ncell, periodic, length, cells, start, order, active, offsets_too):
-    """Two passes in cell order (neighbouring particles are processed together): count, then write
-    (j, and r_ij and |r_ij| when ``offsets_too``)."""
+def _search(position, support, ncell, periodic, length, cells, start, order, active, offsets_too, capacity):
+    """The lists, in cell order (neighbouring particles are processed together). With ``capacity`` > 0
+    (j only): one pass writing each row into a buffer of that many slots, then a compaction; a row that
+    does not fit (the counts are still exact) sends it to the second pass of the general path: count, then
+    write (j, and r_ij and |r_ij| when ``offsets_too``). Returns offsets, j, r_ij, |r_ij| and the longest row."""
     n, d = position.shape
     support2 = support * support
     counts = np.zeros(n, np.int64)
     dummy_j = np.zeros(0, np.int64)
     dummy_r = np.zeros((0, d), position.dtype)
     dummy_d = np.zeros(0, position.dtype)
+    xs = np.empty_like(position)  # positions and activity in cell order
+    acts = np.empty(n, np.bool_)
     for s in prange(n):
-        i = order[s]
-        counts[i] = _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
-                           dummy_j, dummy_r, dummy_d, 0, False)
+        xs[s] = position[order[s]]
+        acts[s] = active[order[s]]
+    cell_active = np.zeros(len(start) - 1, np.int64)
+    for s in range(n):
+        if acts[s]:
+            cell_active[cells[order[s]]] += 1
+    counted = False
+    if capacity > 0 and not offsets_too:
+        buf = np.empty(n * capacity, np.int64)
+        for s in prange(n):
+            i = order[s]
+            counts[i] = _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+                               buf, dummy_r, dummy_d, s * capacity, BUFFER, capacity)
+        counted = True
+        longest = counts.max() if n else 0
+        if longest < capacity:  # (one scratch slot per row)
+            offsets = np.zeros(n + 1, np.int64)
+            for i in range(n):
+                offsets[i + 1] = offsets[i] + counts[i]
+            out_j = np.empty(offsets[n], np.int64)
+            for s in prange(n):
+                i = order[s]
+                out_j[offsets[i]:offsets[i + 1]] = buf[s * capacity:s * capacity + counts[i]]
+            return offsets, out_j, dummy_r, dummy_d, longest
+    if not counted:
+        for s in prange(n):
+            i = order[s]
+            counts[i] = _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+                               dummy_j, dummy_r, dummy_d, 0, COUNT, 0)
     offsets = np.zeros(n + 1, np.int64)
     for i in range(n):
         offsets[i + 1] = offsets[i] + counts[i]
@@ -185,16 +219,16 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
     out_d = np.empty(mo, position.dtype)
     for s in prange(n):
         i = order[s]
-        _visit(i, position, support2, ncell, periodic, length, cells, start, order, active,
-               out_j, out_r, out_d, offsets[i], True)
-    return offsets, out_j, out_r, out_d
+        _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+               out_j, out_r, out_d, offsets[i], EXACT, 0)
+    return offsets, out_j, out_r, out_d, counts.max() if n else 0
 
 
 def find_neighbours(position: np.ndarray, support_radius: float, periodic_lengths: np.ndarray | None = None,
                     periodic_lower: np.ndarray | None = None, active: np.ndarray | None = None,
-                    offsets_too: bool = True) -> CSR:
+                    offsets_too: bool = True, capacity: int = 0) -> CSR:
     """CSR neighbour lists with the arguments of reference.neighbours.find_pairs (without ``offsets_too``
-    only j: r_ij and distance are empty)."""
+    only j: r_ij and distance are empty; ``capacity``: see _search). ``CSR.longest`` is the longest row."""
     position = np.ascontiguousarray(position, dtype=REAL)
     n, d = position.shape
     lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
@@ -213,9 +247,10 @@ def find_neighbours(position: np.ndarray, support_radius: float, periodic_length
             cell[k] = support_radius
     act = np.ones(n, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
     cells, start, order = _bin(position, lower, cell, ncell, periodic, lengths)
-    offsets, j, r, dist = _search(position, float(support_radius), ncell, periodic, lengths, cells, start, order, act,
-                                 offsets_too)
-    return CSR(offsets, j, r, dist)
+    offsets, j, r, dist, longest = _search(position, float(support_radius), ncell, periodic,
+                                          tuple(float(v) for v in lengths), cells, start, order, act, offsets_too,
+                                          int(capacity))
+    return CSR(offsets, j, r, dist, int(longest))
 
 
 @njit_inline
@@ -338,8 +373,10 @@ class VerletLists:
         stale = (self.built_at is None or self.built_at.shape != position.shape or not same_active
                  or _max_displacement(position, self.built_at, periodic, lengths) > 0.5 * self.skin * support_radius)
         if stale:
+            # one pass into rows of the last build's longest row + 25 % (two passes the first time)
+            capacity = int(1.25 * self.candidates.longest) + 4 if self.candidates is not None else 0
             self.candidates = find_neighbours(position, support_radius * (1.0 + self.skin), periodic_lengths,
-                                              periodic_lower, active, offsets_too=False)
+                                              periodic_lower, active, offsets_too=False, capacity=capacity)
             self.built_at = position.copy()
             self.active = None if active is None else active.copy()
             self.builds += 1

@@ -41,7 +41,29 @@ def parse_option(text: str) -> tuple[str, list]:
         raise CaseError("--option", "option", text, "expected KEY=VALUE1,VALUE2,...")
     key, values = text.split("=", 1)
     first = key.split("+")[0]
-    return key, [parse_override(f"{first}={v}")[1] for v in values.split(",") if v != ""]
+    return key, [parse_override(f"{first}={v}")[1] for v in _top_level_split(values) if v != ""]
+
+
+def _top_level_split(text: str) -> list[str]:
+    """Split on the commas outside brackets, braces and quotes, so a value may be a TOML inline table or
+    array (``fluid.eos={type="tait", sound_speed=20.0},{type="ideal_gas", stiffness=400.0}``)."""
+    parts, depth, quote, current = [], 0, "", []
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append("".join(current).strip())
+            current = []
+            continue
+        current.append(ch)
+    parts.append("".join(current).strip())
+    return parts
 
 
 def code_version() -> str:
@@ -117,6 +139,8 @@ def run_point(point: dict, out_dir: str) -> dict:
         record.update({"status": "ok", "passed": r["passed"], "wall_seconds": r["wall_seconds"],
                        "particle_steps_per_second": r["particle_steps_per_second"], "n_fluid": r["n_fluid"],
                        "worst_ratio": max(ratios) if ratios else None,
+                       "skeletal_particles": sum(k["skeletal_particles"] for k in
+                                                 r.get("effects_info", {}).get("skeletal_control", [])) or None,
                        "metrics": {k: m["value"] for k, m in r["metrics"].items()}})
     except BaseException as exc:  # a failing point is data, not the end of the sweep
         record.update({"status": "failed", "passed": False, "wall_seconds": time.perf_counter() - t0,
@@ -190,7 +214,7 @@ def collect(out: str | Path, cases: list[str] | None = None) -> list[dict]:
 
 
 COLUMNS = ("case", "tier", "variant", "options", "threads", "status", "passed", "worst_ratio", "wall_seconds",
-           "particle_steps_per_second", "n_fluid", "peak_memory_bytes", "key", "error")
+           "particle_steps_per_second", "n_fluid", "skeletal_particles", "peak_memory_bytes", "key", "error")
 
 
 def write_table(results: list[dict], out: Path) -> None:
@@ -240,8 +264,8 @@ def _label(overrides: dict) -> str:
     """Short point label: the last part of each key; linked keys (same value in a row) shown once."""
     parts, last = [], object()
     for k, v in overrides.items():
-        if v != last:
-            parts.append(f"{k.split('.')[-1]}={v}")
+        if v != last:  # a table (an EOS) by its type
+            parts.append(f"{k.split('.')[-1]}={v.get('type', v) if isinstance(v, dict) else v}")
         last = v
     return ", ".join(parts)
 

@@ -139,8 +139,8 @@ def run_point(point: dict, out_dir: str) -> dict:
         record.update({"status": "ok", "passed": r["passed"], "wall_seconds": r["wall_seconds"],
                        "particle_steps_per_second": r["particle_steps_per_second"], "n_fluid": r["n_fluid"],
                        "worst_ratio": max(ratios) if ratios else None,
-                       "skeletal_particles": sum(k["skeletal_particles"] for k in
-                                                 r.get("effects_info", {}).get("skeletal_control", [])) or None,
+                       "skeletal_particles": (r.get("effects_info", {}).get("skeletal_control") or {}).get(
+                           "control_particles"),  # the moving skeletal particles of a control case
                        "metrics": {k: m["value"] for k, m in r["metrics"].items()}})
     except BaseException as exc:  # a failing point is data, not the end of the sweep
         record.update({"status": "failed", "passed": False, "wall_seconds": time.perf_counter() - t0,

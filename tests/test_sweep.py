@@ -67,3 +67,17 @@ def test_linked_option_keys_take_one_value_and_labelled_variants_are_accepted():
     assert all(p["overrides"] == {"time.output_interval": v, "time.observe_interval": v}
                for p, v in zip(pts, [0.1, 0.1, 0.2, 0.2] * 2))
     assert {p["tier"] for p in pts} == {"coarse", "fine"}
+
+
+def test_option_values_may_be_tables_and_run_as_their_case():
+    """An EOS sweep: inline tables split at top-level commas only, each a valid case override."""
+    from reference.build import build
+    from reference.case import load_case
+    from reference.sweep import parse_option
+
+    key, values = parse_option('fluid.eos={type="ideal_gas", stiffness=400.0},{type="tait", sound_speed=20.0, '
+                               'clamp_negative=true}')
+    assert key == "fluid.eos" and values == [{"type": "ideal_gas", "stiffness": 400.0},
+                                             {"type": "tait", "sound_speed": 20.0, "clamp_negative": True}]
+    sim = build(load_case("dam_break_2d", overrides={key: values[1]}))
+    assert type(sim.settings.eos).__name__ == "TaitMonaghan1994" and sim.settings.eos.sound_speed == 20.0

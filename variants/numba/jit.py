@@ -23,6 +23,32 @@ import numba
 import numpy as np
 
 MODE = getattr(sys.modules.get(__package__), "MODE", "float64")  # "fastmath", "float32": the sibling packages
+
+
+def _drop_stale_cache() -> None:
+    """numba keys a function's cache by its own source file only: a loop in effects.py inlines kernels.py
+    and neighbours.py, and would keep its old compiled code after they change. So the cache of this
+    folder is kept only while every source in it is unchanged (a hash of them, in __pycache__)."""
+    import hashlib
+    from pathlib import Path
+
+    here = Path(__file__).parent
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(here.glob("*.py")))).hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "numba_sources.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        cache.mkdir(exist_ok=True)
+        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+            f.unlink(missing_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only checkout: numba then compiles without its cache
+        pass
+
+
+if MODE == "float64":
+    _drop_stale_cache()
 FLAGS = {"cache": MODE == "float64", "fastmath": MODE == "fastmath", "error_model": "numpy"}
 REAL = np.float32 if MODE == "float32" else np.float64  # positions of the search and the neighbour lists
 

@@ -59,6 +59,26 @@ def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k,
 
 
 @njit_parallel
+def density_rate_from_gradients(offsets, nbr, x, wrap, length, rows, mass, v, gradients):
+    """density_rate with each candidate's gradient factor already computed (0 beyond the support) by the
+    force pass at the same positions: the same terms in the same order, without the kernel or the root."""
+    n, d = len(offsets) - 1, len(length)
+    out = np.zeros(n)
+    for row in prange(len(rows)):
+        i = rows[row]
+        s = 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            dot = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+            if d == 3:
+                dot += (v[i, 2] - v[j, 2]) * r2
+            s += mass[j] * dot * gradients[q]
+        out[i] = s
+    return out
+
+
+@njit_parallel
 def adami_wall_sums(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, p, v, g, kid, k, H):
     """Per wall particle w, over its fluid neighbours f (Adami 2012 eqs. 22, 27):
     sum W, sum p_f W + rho_f (g . r_wf) W, and sum v_f W."""
@@ -206,10 +226,24 @@ class NumbaStepContext(StepContext):
             rho[wall] = self.eos.density(p[wall])  # Adami eq. 28
         return rho, p
 
+    def gradient_slots(self, kernel) -> np.ndarray:
+        """Where a force pass should store its candidates' gradient factors of ``kernel``: one slot per
+        candidate when the continuity density rate will need them (the density kernel, continuity form),
+        else an empty array (nothing stored)."""
+        if self.settings.density_form != "continuity" or kernel_args(kernel) != kernel_args(self.density_kernel):
+            return np.empty(0)
+        if not hasattr(self, "_stored_gradients"):
+            self._stored_gradients = np.empty(len(self.lists.j))
+        return self._stored_gradients
+
     @cached_property
     def density_rate(self):
         self._mark("density_rate")
         st = self.state
+        if hasattr(self, "_stored_gradients"):  # filled by the force pass of this context
+            L = self.lists
+            return density_rate_from_gradients(L.offsets, L.j, L.x, L.wrap, L.length, self.fluid_rows, st.mass,
+                                               st.velocity, self._stored_gradients)
         return density_rate(*self.lists.args, self.fluid_rows, st.mass, st.velocity,
                             *kernel_args(self.density_kernel))
 

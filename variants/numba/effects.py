@@ -38,9 +38,12 @@ def _pressure_coefficient(form, p, p_rho2, inv_rho, i, j):
 
 @njit_inline
 def _viscosity_coefficient(vr, d2, rho_i, rho_j, h, alpha, beta, c, guard):
-    """Pi_ij of an approaching pair (v_ij . r_ij = vr < 0; Monaghan 1992 eqs. 4.1-4.2), m^5/(kg s^2)."""
-    mu = h * vr / (d2 + guard * h * h)
-    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
+    """Pi_ij of an approaching pair (v_ij . r_ij = vr < 0; Monaghan 1992 eqs. 4.1-4.2), m^5/(kg s^2):
+    with mu = h vr / D, D = |r|^2 + 0.01 h^2, Pi = (-alpha c mu + beta mu^2) / rho_bar, written over one
+    division, h vr (beta h vr - alpha c D) / (D^2 rho_bar) (a division costs as much as the rest)."""
+    hvr = h * vr
+    D = d2 + guard * h * h
+    return hvr * (beta * hvr - alpha * c * D) / (D * D * (0.5 * (rho_i + rho_j)))
 
 
 @njit_parallel
@@ -67,15 +70,18 @@ def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form,
 
 @njit_parallel
 def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, v, form, kid, k, H,
-                            h, alpha, beta, c, guard, vkid, vk, vH):
+                            h, alpha, beta, c, guard, vkid, vk, vH, gradients):
     """_pressure and _artificial_viscosity in one pass over the pairs (the same terms in the same order,
-    so each result equals its own loop's exactly): both read the same neighbours, offsets and densities."""
+    so each result equals its own loop's exactly): both read the same neighbours, offsets and densities.
+    A non-empty ``gradients`` (one slot per candidate) receives each candidate's gradient factor of the
+    pressure kernel (0 beyond the support), for the continuity density rate of the same positions."""
     n, d = len(offsets) - 1, len(length)
     a = np.zeros((n, d))
     b = np.zeros((n, d))
     p_rho2 = p / rho**2
     inv_rho = 1.0 / rho
     same_kernel = vkid == kid and vk == k and vH == H
+    store = len(gradients) > 0
     for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
         i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
@@ -84,9 +90,13 @@ def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass,
             j = nbr[q]
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
             if d2 >= support2:
+                if store:
+                    gradients[q] = 0.0
                 continue
             r = np.sqrt(d2)
             g = gradient_factor(kid, k, H, r)
+            if store:
+                gradients[q] = g
             f = -mass[j] * _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * g
             a0 += f * r0
             a1 += f * r1
@@ -194,7 +204,8 @@ def _fused(ctx, pressure, viscosity):
         cache[key] = _pressure_and_viscosity(
             *ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure, st.velocity, pressure.form,
             *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
-            float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel))
+            float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel),
+            ctx.gradient_slots(pressure.kernel))
     return cache[key]
 
 

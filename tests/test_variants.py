@@ -200,8 +200,10 @@ def test_surface_tension_cases_match_the_reference(name):
 
 @pytest.mark.parametrize("name", ["dam_break_2d", "dam_break_3d"])
 def test_fused_pressure_and_viscosity_equal_their_separate_loops(name):
-    """The one-pass pressure + artificial viscosity loop gives each effect's acceleration exactly (bit for
-    bit) as its own loop does, on a moving state with walls."""
+    """The one-pass pressure + artificial viscosity loop over the half lists (each pair once, both
+    particles' terms) gives each effect's acceleration as its own full-row loop does, to rounding (the
+    terms are summed in another order), on a moving state with walls; and the continuity density rate
+    from the gradient factors that pass stored equals the full-row density rate."""
     from variants.numba import NumbaStepContext
 
     case = load_case(name, tier="coarse")
@@ -212,10 +214,12 @@ def test_fused_pressure_and_viscosity_equal_their_separate_loops(name):
     viscosity = next(e for e in sim.effects if e.name.startswith("artificial_viscosity"))
     assert pressure.fused_with is viscosity and viscosity.fused_with is pressure
     ctx = NumbaStepContext(sim.state, sim.settings)
-    fused = (pressure.acceleration(ctx), viscosity.acceleration(ctx))
+    fused = (pressure.acceleration(ctx), viscosity.acceleration(ctx), ctx.density_rate)
+    assert hasattr(ctx, "_stored_gradients")  # the density rate came from the stored gradient factors
     pressure.fused_with = viscosity.fused_with = None
     ctx = NumbaStepContext(sim.state, sim.settings)
-    separate = (pressure.acceleration(ctx), viscosity.acceleration(ctx))
+    separate = (pressure.acceleration(ctx), viscosity.acceleration(ctx), ctx.density_rate)
+    assert not hasattr(ctx, "_stored_gradients")
     assert np.abs(separate[1]).max() > 0
-    np.testing.assert_array_equal(fused[0], separate[0])
-    np.testing.assert_array_equal(fused[1], separate[1])
+    for a, b in zip(fused, separate):
+        assert _rel(b, a) <= 1e-13, _rel(b, a)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from functools import cached_property
 
+import numba
 import numpy as np
 
 from reference.context import StepContext
@@ -59,22 +60,32 @@ def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k,
 
 
 @njit_parallel
-def density_rate_from_gradients(offsets, nbr, x, wrap, length, rows, mass, v, gradients):
-    """density_rate with each candidate's gradient factor already computed (0 beyond the support) by the
-    force pass at the same positions: the same terms in the same order, without the kernel or the root."""
+def density_rate_symmetric(offsets, nbr, x, wrap, length, rows, fluid, mass, v, gradients, threads):
+    """density_rate over the half lists with the force pass's gradient factors (one per half-list
+    candidate, 0 beyond the support): each fluid-fluid pair once, the term (v_i - v_j) . grad W_ij being
+    the same for i and j (both differences change sign); per-thread copies as in
+    effects._pressure_and_viscosity_symmetric."""
     n, d = len(offsets) - 1, len(length)
+    R = np.zeros((threads, n))
+    for t in prange(threads):
+        for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
+            i = rows[row]
+            s = 0.0
+            for q in range(offsets[i], offsets[i + 1]):
+                j = nbr[q]
+                r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+                dot = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+                if d == 3:
+                    dot += (v[i, 2] - v[j, 2]) * r2
+                term = dot * gradients[q]
+                s += mass[j] * term
+                if fluid[j]:
+                    R[t, j] += mass[i] * term
+            R[t, i] += s
     out = np.zeros(n)
-    for row in prange(len(rows)):
-        i = rows[row]
-        s = 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            dot = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
-            if d == 3:
-                dot += (v[i, 2] - v[j, 2]) * r2
-            s += mass[j] * dot * gradients[q]
-        out[i] = s
+    for i in prange(n):
+        for t in range(threads):
+            out[i] += R[t, i]
     return out
 
 
@@ -233,17 +244,17 @@ class NumbaStepContext(StepContext):
         if self.settings.density_form != "continuity" or kernel_args(kernel) != kernel_args(self.density_kernel):
             return np.empty(0)
         if not hasattr(self, "_stored_gradients"):
-            self._stored_gradients = np.empty(len(self.lists.j))
+            self._stored_gradients = np.empty(len(self.lists.half_args[1]))  # slots of the half lists
         return self._stored_gradients
 
     @cached_property
     def density_rate(self):
         self._mark("density_rate")
         st = self.state
-        if hasattr(self, "_stored_gradients"):  # filled by the force pass of this context
-            L = self.lists
-            return density_rate_from_gradients(L.offsets, L.j, L.x, L.wrap, L.length, self.fluid_rows, st.mass,
-                                               st.velocity, self._stored_gradients)
+        if hasattr(self, "_stored_gradients"):  # filled by the (half-list) force pass of this context
+            offsets, j, x, wrap, length, _ = self.lists.half_args
+            return density_rate_symmetric(offsets, j, x, wrap, length, self.fluid_rows, st.fluid, st.mass,
+                                          st.velocity, self._stored_gradients, numba.get_num_threads())
         return density_rate(*self.lists.args, self.fluid_rows, st.mass, st.velocity,
                             *kernel_args(self.density_kernel))
 

@@ -4,12 +4,13 @@ Each class subclasses the reference effect (same parameters, same time-step limi
 sources in reference/effects/<name>.py) and replaces only ``acceleration`` by a prange loop over the
 fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows
 are zero, as in the reference. A case with one pressure effect and the artificial viscosity has both
-computed in one pass over the pairs (``_pressure_and_viscosity``, linked by ``adapt``): the same terms in
-the same order as their separate loops, so each effect's acceleration is unchanged, bit for bit.
+computed in one pass over the half lists, each pair once (``_pressure_and_viscosity_symmetric``, linked
+by ``adapt``): the same terms as their separate loops, summed in another order.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from reference.effects.artificial_viscosity_monaghan1992 import SINGULARITY_GUARD as AV_GUARD
@@ -115,6 +116,80 @@ def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass,
     return a, b
 
 
+@njit_parallel
+def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, p, v, form,
+                                      kid, k, H, h, alpha, beta, c, guard, vkid, vk, vH, gradients, threads):
+    """_pressure_and_viscosity over the half lists (``PairLists.half_args``): each fluid-fluid pair is
+    evaluated once and gives both particles their (equal and opposite, Newton's third law) terms, since
+    the pressure coefficient, Pi_ij and the gradient factor are symmetric in i, j; a fluid-wall pair
+    gives only the fluid particle its term. Each thread adds into its own copy of the accelerations
+    (the rows are split into one contiguous share per thread), summed at the end. Half the pair work of
+    the full rows; the sums differ from theirs by rounding only (they arrive in another order).
+    ``gradients``: as _pressure_and_viscosity, one slot per half-list candidate. ``threads``: numba's
+    thread count (an argument: read inside, it would keep the loop out of numba's cache)."""
+    n, d = len(offsets) - 1, len(length)
+    A = np.zeros((threads, n, d))
+    B = np.zeros((threads, n, d))
+    p_rho2 = p / rho**2
+    inv_rho = 1.0 / rho
+    same_kernel = vkid == kid and vk == k and vH == H
+    store = len(gradients) > 0
+    for t in prange(threads):
+        for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
+            i = rows[row]
+            a0, a1, a2 = 0.0, 0.0, 0.0
+            b0, b1, b2 = 0.0, 0.0, 0.0
+            for q in range(offsets[i], offsets[i + 1]):
+                j = nbr[q]
+                r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+                if d2 >= support2:
+                    if store:
+                        gradients[q] = 0.0
+                    continue
+                r = np.sqrt(d2)
+                g = gradient_factor(kid, k, H, r)
+                if store:
+                    gradients[q] = g
+                cg = _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * g
+                a0 -= mass[j] * cg * r0
+                a1 -= mass[j] * cg * r1
+                a2 -= mass[j] * cg * r2
+                if fluid[j]:
+                    A[t, j, 0] += mass[i] * cg * r0
+                    A[t, j, 1] += mass[i] * cg * r1
+                    if d == 3:
+                        A[t, j, 2] += mass[i] * cg * r2
+                vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
+                if d == 3:
+                    vr += (v[i, 2] - v[j, 2]) * r2
+                if vr < 0.0:
+                    gv = g if same_kernel else gradient_factor(vkid, vk, vH, r)
+                    cv = _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gv
+                    b0 -= mass[j] * cv * r0
+                    b1 -= mass[j] * cv * r1
+                    b2 -= mass[j] * cv * r2
+                    if fluid[j]:
+                        B[t, j, 0] += mass[i] * cv * r0
+                        B[t, j, 1] += mass[i] * cv * r1
+                        if d == 3:
+                            B[t, j, 2] += mass[i] * cv * r2
+            A[t, i, 0] += a0
+            A[t, i, 1] += a1
+            B[t, i, 0] += b0
+            B[t, i, 1] += b1
+            if d == 3:
+                A[t, i, 2] += a2
+                B[t, i, 2] += b2
+    a = np.zeros((n, d))
+    b = np.zeros((n, d))
+    for i in prange(n):
+        for t in range(threads):
+            for m in range(d):
+                a[i, m] += A[t, i, m]
+                b[i, m] += B[t, i, m]
+    return a, b
+
+
 @njit
 def _store(a, i, a0, a1, a2):
     a[i, 0] = a0
@@ -201,11 +276,11 @@ def _fused(ctx, pressure, viscosity):
     key = (id(pressure), id(viscosity))
     if key not in cache:
         st = ctx.state
-        cache[key] = _pressure_and_viscosity(
-            *ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure, st.velocity, pressure.form,
-            *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
+        cache[key] = _pressure_and_viscosity_symmetric(
+            *ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity,
+            pressure.form, *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
             float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel),
-            ctx.gradient_slots(pressure.kernel))
+            ctx.gradient_slots(pressure.kernel), numba.get_num_threads())
     return cache[key]
 
 

@@ -36,6 +36,7 @@ class CSR:
     r_ij: np.ndarray      # (m, d) m
     distance: np.ndarray  # (m,) m
     longest: int = 0      # the longest row (find_neighbours)
+    half: tuple | None = None  # (offsets, j) of the half lists (PairLists.half_args)
 
     def to_pairs(self) -> Pairs:
         n = len(self.offsets) - 1
@@ -326,6 +327,35 @@ def _max_displacement(position, reference, periodic, length):
     return np.sqrt(worst.max()) if n else 0.0
 
 
+@njit_parallel
+def _half_lists(offsets, nbr, active):
+    """Each pair once for the symmetric loops: row i (active) keeps the inactive j and the active j > i;
+    inactive rows are empty (walls take no forces). Rows keep their order."""
+    n = len(offsets) - 1
+    counts = np.zeros(n, np.int64)
+    for i in prange(n):
+        if active[i]:
+            c = 0
+            for q in range(offsets[i], offsets[i + 1]):
+                j = nbr[q]
+                if not active[j] or j > i:
+                    c += 1
+            counts[i] = c
+    half = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        half[i + 1] = half[i] + counts[i]
+    out = np.empty(half[n], np.int64)
+    for i in prange(n):
+        if active[i]:
+            w = half[i]
+            for q in range(offsets[i], offsets[i + 1]):
+                j = nbr[q]
+                if not active[j] or j > i:
+                    out[w] = j
+                    w += 1
+    return half, out
+
+
 @dataclass
 class PairLists:
     """What the compiled loops read: candidate rows ``offsets[i]:offsets[i+1]`` of ``j`` (a superset of
@@ -339,10 +369,22 @@ class PairLists:
     wrap: bool
     length: tuple
     support2: float
+    source: CSR | None = None  # the candidate lists (their half lists are kept on them, one per build)
+    active: np.ndarray | None = None
 
     @property
     def args(self) -> tuple:
         return self.offsets, self.j, self.x, self.wrap, self.length, self.support2
+
+    @property
+    def half_args(self) -> tuple:
+        """``args`` of the half lists (each fluid-fluid pair once, in the row of its smaller index; the
+        fluid-wall pairs in the fluid row), built once per Verlet build."""
+        c = self.source
+        if getattr(c, "half", None) is None:
+            active = np.ones(len(self.offsets) - 1, np.bool_) if self.active is None else self.active
+            c.half = _half_lists(self.offsets, self.j, active)
+        return c.half[0], c.half[1], self.x, self.wrap, self.length, self.support2
 
     def exact(self) -> CSR:
         """The exact CSR lists (j, r_ij, |r_ij| for |r_ij| < H), for the reference's Pairs."""
@@ -382,7 +424,7 @@ class VerletLists:
             self.builds += 1
         c = self.candidates
         return PairLists(c.offsets, c.j, position, bool(periodic.any()), tuple(float(v) for v in lengths),
-                         float(support_radius) ** 2)
+                         float(support_radius) ** 2, c, self.active)
 
     def find(self, position, support_radius, periodic_lengths, periodic_lower, active) -> CSR:
         """The exact CSR lists of this step (update, then filter)."""

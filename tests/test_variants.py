@@ -115,11 +115,11 @@ def test_200_steps_stay_with_the_reference(name):
 
 
 def test_a_missing_effect_is_refused_or_falls_back_when_asked():
-    case = load_case("sphere_keyframe_2d", tier="coarse")
-    with pytest.raises(CaseError, match="skeletal_control.*--fallback"):
+    case = load_case("taylor_green_2d", tier="coarse")
+    with pytest.raises(CaseError, match="particle_shifting_sun2017.*--fallback"):
         build(case, "numba")
     sim = build(case, "numba", fallback=True)
-    assert sim.implementations["skeletal_control"] == "reference"
+    assert sim.implementations["particle_shifting_sun2017"] == "reference"
     assert sim.implementations["pressure_monaghan1992"] == "numba"
     ref = build(case)
     ref.step(case["time"]["end"])
@@ -223,3 +223,20 @@ def test_fused_pressure_and_viscosity_equal_their_separate_loops(name):
     assert np.abs(separate[1]).max() > 0
     for a, b in zip(fused, separate):
         assert _rel(b, a) <= 1e-13, _rel(b, a)
+
+
+@pytest.mark.parametrize("name", ["sphere_keyframe_2d", "letters_path_2d", "strong_control_2d"])
+def test_control_cases_match_the_reference(name):
+    """skeletal_control compiled (pair search, coverage, forces, control-velocity limit; keyframes and
+    scripted paths): one step and 50 steps against the reference."""
+    case = load_case(name, tier="coarse")
+    ref, var = build(case), build(case, "numba")
+    assert var.implementations["skeletal_control"] == "numba"
+    ref.step(case["time"]["end"])
+    var.step(case["time"]["end"])
+    _compare(ref, var, ONE_STEP_RTOL)
+    for _ in range(49):
+        ref.step(case["time"]["end"])
+        var.step(case["time"]["end"])
+    _compare(ref, var, MANY_STEPS_RTOL)
+    assert var.stats.limit_counts == ref.stats.limit_counts

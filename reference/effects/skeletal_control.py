@@ -162,21 +162,26 @@ class SkeletalControl(Effect):
         self._pairs_cache = (ctx, result)
         return result
 
-    def _control_pairs(self, ctx):
-        # Skeletal particles are few (tens to hundreds), so every (c, i) distance is computed directly,
-        # in chunks of fluid particles that keep the temporary arrays below ~1e6 entries.
-        xc, vc, hc = self.motion.state(ctx.state.time)
-        fluid = np.flatnonzero(ctx.state.fluid)
-        x = ctx.state.position[fluid]
+    @staticmethod
+    def pairs_within(xc: np.ndarray, hc: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c, j): every control particle c and point x_j with |x_c - x_j| < h_c. Skeletal particles are
+        few (tens to hundreds), so every distance is computed directly, in chunks of points that keep the
+        temporary arrays below ~1e6 entries (a variant may compile this)."""
         chunk = max(1, 1_000_000 // max(len(xc), 1))
         cs, js = [], []
         for start in range(0, len(x), chunk):
             block = x[start:start + chunk]
-            d2 = sum((xc[:, k, None] - block[None, :, k]) ** 2 for k in range(self.dim))  # |x_c - x_i|^2
+            d2 = sum((xc[:, k, None] - block[None, :, k]) ** 2 for k in range(x.shape[1]))  # |x_c - x_j|^2
             c, j = np.nonzero(d2 < hc[:, None] ** 2)
             cs.append(c)
             js.append(j + start)
-        c, j = np.concatenate(cs), np.concatenate(js)
+        return np.concatenate(cs), np.concatenate(js)
+
+    def _control_pairs(self, ctx):
+        xc, vc, hc = self.motion.state(ctx.state.time)
+        fluid = np.flatnonzero(ctx.state.fluid)
+        x = ctx.state.position[fluid]
+        c, j = self.pairs_within(xc, hc, x)
         # per-axis 1-D arrays (numpy is slow on trailing axes of length 2 or 3)
         d = [xc[c, k] - x[j, k] for k in range(self.dim)]  # x_c - x_i
         dist2 = sum(dk * dk for dk in d)

@@ -10,6 +10,8 @@ by ``adapt``): the same terms as their separate loops, summed in another order.
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
@@ -18,6 +20,7 @@ from reference.effects.artificial_viscosity_monaghan1992 import ArtificialViscos
 from reference.effects.pressure_monaghan1992 import PressureMonaghan1992
 from reference.effects.pressure_mueller2003 import PressureMueller2003
 from reference.effects.viscosity_morris1997 import SINGULARITY_GUARD as MORRIS_GUARD
+from reference.effects.skeletal_control import SkeletalControl
 from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2003
 from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
@@ -329,6 +332,125 @@ class ViscosityMueller2003Numba(ViscosityMueller2003):
                                   np.ascontiguousarray(ctx.viscous_velocity), self.mu, *laplacian_args(self.kernel))
 
 
+@njit_parallel
+def _control_pairs_within(xc, hc, x):
+    """reference SkeletalControl.pairs_within: (c, j) with |x_c - x_j| < h_c, c-major, j ascending."""
+    nc, nf, d = xc.shape[0], x.shape[0], x.shape[1]
+    counts = np.zeros(nc, np.int64)
+    for c in prange(nc):
+        h2 = hc[c] * hc[c]
+        k = 0
+        for j in range(nf):
+            s = 0.0
+            for m in range(d):
+                t = xc[c, m] - x[j, m]
+                s += t * t
+            if s < h2:
+                k += 1
+        counts[c] = k
+    offsets = np.zeros(nc + 1, np.int64)
+    for c in range(nc):
+        offsets[c + 1] = offsets[c] + counts[c]
+    cs = np.empty(offsets[nc], np.int64)
+    js = np.empty(offsets[nc], np.int64)
+    for c in prange(nc):
+        h2 = hc[c] * hc[c]
+        w = offsets[c]
+        for j in range(nf):
+            s = 0.0
+            for m in range(d):
+                t = xc[c, m] - x[j, m]
+                s += t * t
+            if s < h2:
+                cs[w] = c
+                js[w] = j
+                w += 1
+    return cs, js
+
+
+@njit
+def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, velocity_weight):
+    """reference SkeletalControl.acceleration (plain mode) and its control-velocity limit in two passes
+    over the (skeletal c, fluid i) pairs with |x_c - x_i| < h_c, c ascending as the reference's pairs:
+    coverage_c = W(0, h_c) sum_i V_i w^_ci, alpha_c = 1 - min(1, coverage_c); then
+    a_i += W_a alpha_c w^ (x_c - x_i) / max(|x_c - x_i|, 1e-12 h_c) + W_v w^ (v_c - v_i), with
+    w^ = (1 - |x_c - x_i|^2 / h_c^2)^3. Serial: the terms reach each a_i in the reference's order.
+    Returns (a, max_i sum_c w^_ci) (the latter for dt <= 1 / (W_v max_i sum_c w^))."""
+    nc, d, n = xc.shape[0], x.shape[1], x.shape[0]
+    coverage = np.zeros(nc)
+    for c in range(nc):
+        h2 = hc[c] * hc[c]
+        for i in rows:
+            s = 0.0
+            for m in range(d):
+                t = xc[c, m] - x[i, m]
+                s += t * t
+            if s < h2:
+                q = 1.0 - s / h2
+                coverage[c] += mass[i] / rho[i] * (q * q * q)
+    a = np.zeros((n, d))
+    w_sum = np.zeros(n)
+    for c in range(nc):
+        h2 = hc[c] * hc[c]
+        alpha = 1.0 - min(1.0, coverage[c] * peak[c])
+        for i in rows:
+            s = 0.0
+            for m in range(d):
+                t = xc[c, m] - x[i, m]
+                s += t * t
+            if s < h2:
+                q = 1.0 - s / h2
+                w = q * q * q
+                pull = attraction_weight * alpha * w / max(np.sqrt(s), 1e-12 * hc[c])
+                drag = velocity_weight * w
+                for m in range(d):
+                    a[i, m] += pull * (xc[c, m] - x[i, m]) + drag * (vc[c, m] - v[i, m])
+                w_sum[i] += w
+    return a, w_sum.max() if n else 0.0
+
+
+class SkeletalControlNumba(SkeletalControl):
+    """The control force compiled: its pair search (every skeletal-fluid distance, as the reference
+    computes them) and, in plain mode, the coverage, the forces and the control-velocity limit
+    (``_control_force``). The detail-preserving mode's filtered velocity (scipy's cKDTree) and its forces
+    run the reference's code on the compiled pairs."""
+
+    @staticmethod
+    def pairs_within(xc, hc, x):
+        return _control_pairs_within(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(hc, dtype=np.float64),
+                                     np.ascontiguousarray(x, dtype=np.float64))
+
+    def _compiled(self, ctx):
+        """(a, max_i sum_c w^) once per context (the acceleration and the time-step limit share it)."""
+        cached = getattr(self, "_force_cache", None)
+        if cached is not None and cached[0] is ctx:
+            return cached[1]
+        st = ctx.state
+        xc, vc, hc = self.motion.state(st.time)
+        hc = np.ascontiguousarray(hc, dtype=np.float64)
+        result = _control_force(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(vc, dtype=np.float64),
+                                hc, self._poly6_peak(hc), np.flatnonzero(st.fluid), st.position, st.velocity, st.mass,
+                                ctx.density, float(self.W_a), float(self.W_v))
+        self._force_cache = (ctx, result)
+        return result
+
+    def acceleration(self, ctx):
+        if self.detail_preserving or not self.active(ctx.state.time):
+            return super().acceleration(ctx)
+        t0 = time.thread_time()
+        a = self._compiled(ctx)[0]
+        self.seconds += time.thread_time() - t0
+        return a
+
+    def time_step_limits(self, ctx, coefficients):
+        if self.detail_preserving or self.W_v <= 0 or not self.active(ctx.state.time):
+            return super().time_step_limits(ctx, coefficients)
+        t0 = time.thread_time()
+        w_max = self._compiled(ctx)[1]
+        self.seconds += time.thread_time() - t0
+        return {"control_velocity": 1.0 / (self.W_v * w_max)} if w_max > 0 else {}
+
+
 class SurfaceTensionMueller2003Numba(SurfaceTensionMueller2003):
     """Its neighbour sums are the colour field, compiled in NumbaStepContext.colour_field; the force itself
     is the reference's per-particle arithmetic. The optional geometric curvature (normalised_normal)
@@ -339,6 +461,6 @@ FUSABLE_PRESSURE = (PressureMonaghan1992Numba, PressureMueller2003Numba)
 
 COMPILED = {cls.name: cls for cls in (PressureMonaghan1992Numba, PressureMueller2003Numba,
                                       ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba,
-                                      ViscosityMueller2003Numba, SurfaceTensionMueller2003Numba)}
+                                      ViscosityMueller2003Numba, SurfaceTensionMueller2003Numba, SkeletalControlNumba)}
 # effects without neighbour sums: a few vector operations on the state, the same code in every variant
 PAIRLESS = ("gravity", "velocity_damping")

@@ -405,7 +405,9 @@ class VerletLists:
         self.steps = 0
 
     def update(self, position, support_radius, periodic_lengths, periodic_lower, active) -> PairLists:
-        position = np.ascontiguousarray(position, dtype=REAL)
+        # a copy: the lists' offsets are those of this evaluation's positions, even when a reference effect
+        # asks for them (fallback) after the integrator has moved the particles (particle shifting)
+        position = np.array(position, dtype=REAL, order="C")
         n, d = position.shape
         lengths = np.zeros(d) if periodic_lengths is None else np.asarray(periodic_lengths, dtype=np.float64)
         periodic = lengths > 0

@@ -11,14 +11,15 @@ import pytest
 @pytest.fixture
 def step_seconds(benchmark):
     """``step_seconds(sim, steps=5)``: time ``steps`` steps of ``sim`` per round (pytest-benchmark
-    pedantic, 3 rounds); returns the median round / ``steps``, s per step."""
+    pedantic, 3 rounds); returns the median round / ``steps``, s per step. ``between``: called (untimed)
+    before each round, e.g. to interleave a peer's measurement with ours on a noisy machine."""
 
-    def measure(sim, steps: int = 5, rounds: int = 3) -> float:
+    def measure(sim, steps: int = 5, rounds: int = 3, between=None) -> float:
         def run():
             for _ in range(steps):
                 sim.step(1.0)
 
-        benchmark.pedantic(run, rounds=rounds, iterations=1)
+        benchmark.pedantic(run, setup=between, rounds=rounds, iterations=1)
         return benchmark.stats.stats.median / steps
 
     return measure

@@ -4,7 +4,8 @@ four particle radii), 2D at ~50k and 3D at ~30k fluid particles, 1 and 2 threads
 
 SPlisHSPlasH runs in a subprocess (its wheel segfaults on import unless its bundled GL libraries are
 preloaded, and one process cannot run two scenes); its step time is the difference of the wall times of
-two runs of 10 and 40 steps divided by 30, so initialisation and the first neighbour search cancel.
+two runs of 10 and 40 steps divided by 30, so initialisation and the first neighbour search cancel; one
+such sample is taken before each of our three timed rounds (interleaved: both see the same load).
 skelsph runs dam_break_2d / dam_break_3d with the cubic spline at support 2 spacings, the case's own
 weakly compressible pressure, artificial viscosity and Adami walls. The two codes do not do the same
 work per step (SPlisHSPlasH: Tait EOS, Akinci boundary particles, its own neighbour search; skelsph:
@@ -51,15 +52,23 @@ def _peer_run(dim: int, spacing: float, steps: int, threads: int, out: Path) -> 
     return n, json.loads(r.stdout.strip().splitlines()[-1])["run_seconds"]
 
 
-def peer_step_seconds(dim, spacing, threads, out, rounds=3):
-    """Median over rounds of (t(40 steps) - t(10 steps)) / 30, and the fluid particle count."""
-    steps = []
-    for k in range(rounds):
-        n, t10 = _peer_run(dim, spacing, 10, threads, out / f"r{k}a")
-        _, t40 = _peer_run(dim, spacing, 40, threads, out / f"r{k}b")
-        steps.append((t40 - t10) / 30)
-    steps.sort()
-    return n, steps[len(steps) // 2]
+class PeerRounds:
+    """One peer sample per call, (t(40 steps) - t(10 steps)) / 30 s per step, run between our timed
+    rounds (so both codes see the same load on a shared machine); ``median`` and the fluid count ``n``."""
+
+    def __init__(self, dim, spacing, threads, out):
+        self.args, self.threads, self.out, self.steps, self.n = (dim, spacing), threads, out, [], 0
+
+    def __call__(self):
+        dim, spacing = self.args
+        k = len(self.steps)
+        self.n, t10 = _peer_run(dim, spacing, 10, self.threads, self.out / f"r{k}a")
+        _, t40 = _peer_run(dim, spacing, 40, self.threads, self.out / f"r{k}b")
+        self.steps.append((t40 - t10) / 30)
+
+    @property
+    def median(self) -> float:
+        return sorted(self.steps)[len(self.steps) // 2]
 
 
 def _skelsph(name, spacing):
@@ -78,12 +87,13 @@ def test_numba_against_splishsplash(benchmark, step_seconds, scene, threads, tmp
         pytest.skip(f"only {numba.config.NUMBA_NUM_THREADS} numba threads available")
     dim, name, spacing = SCENES[scene]
     numba.set_num_threads(threads)
+    peer_rounds = PeerRounds(dim, spacing, threads, tmp_path)
     try:
         sim = _skelsph(name, spacing)
-        ours = step_seconds(sim)
+        ours = step_seconds(sim, between=peer_rounds)  # a peer sample before each of our rounds
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    n_peer, peer = peer_step_seconds(dim, spacing, threads, tmp_path)
+    n_peer, peer = peer_rounds.n, peer_rounds.median
     n = sim.state.n_fluid
     ratio = (n / ours) / (n_peer / peer)
     benchmark.extra_info.update({"n_fluid": n, "threads": threads, "step_seconds": ours,

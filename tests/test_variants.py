@@ -183,12 +183,17 @@ def test_mueller_viscosity_twin_matches_the_reference(name, kernel):
     assert _rel(a_ref, a_var) <= ONE_STEP_RTOL
 
 
-@pytest.mark.parametrize("name", ["droplet_oscillation_2d", "isolated_particles_2d"])
-def test_surface_tension_cases_match_the_reference(name):
-    """surface_tension_mueller2003 through the compiled colour field: one step and 50 steps."""
+@pytest.mark.parametrize("name,effect", [
+    ("droplet_oscillation_2d", "surface_tension_mueller2003"), ("isolated_particles_2d", "surface_tension_mueller2003"),
+    ("sphere_keyframe_2d", "skeletal_control"), ("letters_path_2d", "skeletal_control"),
+    ("strong_control_2d", "skeletal_control")])
+def test_compiled_effect_cases_match_the_reference(name, effect):
+    """surface_tension_mueller2003 through the compiled colour field; skeletal_control compiled (pair
+    search, coverage, forces, control-velocity limit; keyframes and scripted paths): one step and 50
+    steps against the reference."""
     case = load_case(name, tier="coarse")
     ref, var = build(case), build(case, "numba")
-    assert var.implementations["surface_tension_mueller2003"] == "numba"
+    assert var.implementations[effect] == "numba"
     ref.step(case["time"]["end"])
     var.step(case["time"]["end"])
     _compare(ref, var, ONE_STEP_RTOL)
@@ -196,6 +201,7 @@ def test_surface_tension_cases_match_the_reference(name):
         ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
     _compare(ref, var, MANY_STEPS_RTOL)
+    assert var.stats.limit_counts == ref.stats.limit_counts
 
 
 @pytest.mark.parametrize("name", ["dam_break_2d", "dam_break_3d"])
@@ -223,20 +229,3 @@ def test_fused_pressure_and_viscosity_equal_their_separate_loops(name):
     assert np.abs(separate[1]).max() > 0
     for a, b in zip(fused, separate):
         assert _rel(b, a) <= 1e-13, _rel(b, a)
-
-
-@pytest.mark.parametrize("name", ["sphere_keyframe_2d", "letters_path_2d", "strong_control_2d"])
-def test_control_cases_match_the_reference(name):
-    """skeletal_control compiled (pair search, coverage, forces, control-velocity limit; keyframes and
-    scripted paths): one step and 50 steps against the reference."""
-    case = load_case(name, tier="coarse")
-    ref, var = build(case), build(case, "numba")
-    assert var.implementations["skeletal_control"] == "numba"
-    ref.step(case["time"]["end"])
-    var.step(case["time"]["end"])
-    _compare(ref, var, ONE_STEP_RTOL)
-    for _ in range(49):
-        ref.step(case["time"]["end"])
-        var.step(case["time"]["end"])
-    _compare(ref, var, MANY_STEPS_RTOL)
-    assert var.stats.limit_counts == ref.stats.limit_counts

@@ -73,63 +73,18 @@ def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form,
 
 
 @njit_parallel
-def _pressure_and_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, v, form, kid, k, H,
-                            h, alpha, beta, c, guard, vkid, vk, vH, gradients):
-    """_pressure and _artificial_viscosity in one pass over the pairs (the same terms in the same order,
-    so each result equals its own loop's exactly): both read the same neighbours, offsets and densities.
-    A non-empty ``gradients`` (one slot per candidate) receives each candidate's gradient factor of the
-    pressure kernel (0 beyond the support), for the continuity density rate of the same positions."""
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
-    b = np.zeros((n, d))
-    p_rho2 = p / rho**2
-    inv_rho = 1.0 / rho
-    same_kernel = vkid == kid and vk == k and vH == H
-    store = len(gradients) > 0
-    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        b0, b1, b2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2:
-                if store:
-                    gradients[q] = 0.0
-                continue
-            r = np.sqrt(d2)
-            g = gradient_factor(kid, k, H, r)
-            if store:
-                gradients[q] = g
-            f = -mass[j] * _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * g
-            a0 += f * r0
-            a1 += f * r1
-            a2 += f * r2
-            vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
-            if d == 3:
-                vr += (v[i, 2] - v[j, 2]) * r2
-            if vr < 0.0:
-                gv = g if same_kernel else gradient_factor(vkid, vk, vH, r)
-                f = -mass[j] * _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gv
-                b0 += f * r0
-                b1 += f * r1
-                b2 += f * r2
-        _store(a, i, a0, a1, a2)
-        _store(b, i, b0, b1, b2)
-    return a, b
-
-
-@njit_parallel
 def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, p, v, form,
                                       kid, k, H, h, alpha, beta, c, guard, vkid, vk, vH, gradients, threads):
-    """_pressure_and_viscosity over the half lists (``PairLists.half_args``): each fluid-fluid pair is
-    evaluated once and gives both particles their (equal and opposite, Newton's third law) terms, since
-    the pressure coefficient, Pi_ij and the gradient factor are symmetric in i, j; a fluid-wall pair
-    gives only the fluid particle its term. Each thread adds into its own copy of the accelerations
-    (the rows are split into one contiguous share per thread), summed at the end. Half the pair work of
-    the full rows; the sums differ from theirs by rounding only (they arrive in another order).
-    ``gradients``: as _pressure_and_viscosity, one slot per half-list candidate. ``threads``: numba's
-    thread count (an argument: read inside, it would keep the loop out of numba's cache)."""
+    """_pressure and _artificial_viscosity in one pass over the half lists (``PairLists.half_args``):
+    each fluid-fluid pair is evaluated once and gives both particles their (equal and opposite, Newton's
+    third law) terms, since the pressure coefficient, Pi_ij and the gradient factor are symmetric in i,
+    j; a fluid-wall pair gives only the fluid particle its term. Each thread adds into its own copy of
+    the accelerations (the rows are split into one contiguous share per thread), summed at the end. Half
+    the pair work of the full rows; the sums differ from the separate loops' by rounding only (they
+    arrive in another order). A non-empty ``gradients`` (one slot per half-list candidate) receives each
+    candidate's gradient factor of the pressure kernel (0 beyond the support), for the continuity
+    density rate of the same positions. ``threads``: numba's thread count (an argument: read inside,
+    it would keep the loop out of numba's cache)."""
     n, d = len(offsets) - 1, len(length)
     A = np.zeros((threads, n, d))
     B = np.zeros((threads, n, d))

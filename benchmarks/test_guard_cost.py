@@ -1,8 +1,8 @@
 """Cost of the run-time guard against the step it protects (issue: below 2 % of the step time).
 
 The guard checks every ``guard.interval`` steps (default 10); its cost per step is one check divided
-by the interval. Measured on the 2D dam break at ~50k fluid particles (a/dx = 158), same run, same
-process: the median of the check and the median of a step. Ratio in extra_info; the target asserted.
+by the interval. Measured on the 2D dam break in motion (mid-collapse, ``moving.py``) at ~5k and ~50k
+fluid particles (a/dx = 50, 158), same run, same process: the median of the check and the median of a step. Ratio in extra_info; the target asserted.
 """
 
 import time
@@ -10,18 +10,20 @@ import time
 import numpy as np
 import pytest
 
-from skelsph.build import build
 from skelsph.case import load_case
 from skelsph.guard import RunGuard
 
-A = 0.05715  # m, column width of dam_break_2d
+from moving import A, moving_sim
+
+
+def sim_case(per_width):
+    return load_case("dam_break_2d", tier="coarse", overrides={"sph.spacing": A / per_width})
 
 
 @pytest.mark.parametrize("per_width", [50, 158], ids=["2d_5k", "2d_50k"])
 def test_guard_cost_against_the_step(benchmark, per_width):
-    case = load_case("dam_break_2d", tier="coarse", overrides={"sph.spacing": A / per_width})
-    sim = build(case)
-    guard = RunGuard(case["guard"], sim)
+    sim = moving_sim("dam_break_2d", A / per_width, "reference")
+    guard = RunGuard(sim_case(per_width)["guard"], sim)
     sim.step(1.0)
     step_times = []
     for _ in range(3):

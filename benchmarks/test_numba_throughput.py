@@ -1,5 +1,5 @@
 """Step time and fluid-particle-steps per second of the reference and the numba variant on the dam
-break, 2D at ~1k / 10k / 100k and 3D at ~10k / 50k fluid particles, numba at 1 and 2 threads; the same-run
+break in motion (from mid-collapse, ``moving.py``; the Verlet rebuilds of each window in extra_info), 2D at ~1k / 10k / 100k and 3D at ~10k / 50k fluid particles, numba at 1 and 2 threads; the same-run
 ratio numba / reference is in each numba result's extra_info (``speedup_vs_reference``). Accuracy rides
 along: the one-step agreement with the reference (``max_rel_velocity_difference``).
 
@@ -12,10 +12,8 @@ import numba
 import numpy as np
 import pytest
 
-from skelsph.build import build
-from skelsph.case import load_case
+from moving import A, moving_sim
 
-A = 0.05715  # m, column width of the dam breaks
 SIZES = {"2d_1k": ("dam_break_2d", A / 16), "2d_10k": ("dam_break_2d", A / 70.7), "2d_100k": ("dam_break_2d", A / 224),
          "3d_10k": ("dam_break_3d", A / 17.4), "3d_50k": ("dam_break_3d", A / 29.8)}
 _reference_seconds: dict[str, float] = {}
@@ -23,13 +21,14 @@ _reference_seconds: dict[str, float] = {}
 
 def _sim(size, variant):
     name, dx = SIZES[size]
-    sim = build(load_case(name, tier="coarse", overrides={"sph.spacing": dx}), variant)
-    sim.step(1.0)  # compilation and the first neighbour search outside the timing
+    sim = moving_sim(name, dx, variant)
+    sim.step(1.0)  # compilation and the first list build outside the timing
     return sim
 
 
 def _reference_step_seconds(size, steps=3):
-    """The reference's median step time at this size, measured once per session beside the numba runs."""
+    """The reference's median step time at this size from the same moving state, measured once per
+    session beside the numba runs (it searches every step, so 3 steps stand for any window)."""
     if size not in _reference_seconds:
         sim = _sim(size, "reference")
         times = []
@@ -42,7 +41,7 @@ def _reference_step_seconds(size, steps=3):
 
 
 def _one_step_velocity_difference(size, variant):
-    """max |v_ref - v_var| / max |v_ref| after one step from the same start (the equivalence that rides along)."""
+    """max |v_ref - v_var| / max |v_ref| after one step from the same moving state (the equivalence that rides along)."""
     ref, var = _sim(size, "reference"), _sim(size, variant)
     return np.abs(ref.state.velocity - var.state.velocity).max() / np.abs(ref.state.velocity).max()
 

@@ -49,7 +49,7 @@ class SimulationStats:
         self.limit_counts: dict[str, int] = {}  # steps governed by each limit
         self.smallest_dt = math.inf  # smallest chosen step, s
         self.step_seconds = 0.0  # wall seconds inside step(), s
-        self.effect_seconds: dict[str, float] = {}  # wall seconds in each effect's acceleration, s
+        self.effect_seconds: dict[str, float] = {}  # wall seconds in each effect's acceleration and time-step limit, s
 
     @property
     def neighbour_searches(self) -> int:

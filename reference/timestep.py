@@ -12,16 +12,23 @@ with h^ = support_radius / 2 the smoothing length. Fixed: dt from the case.
 from __future__ import annotations
 
 import math
+from time import perf_counter
 
 import numpy as np
 
 
-def time_step_limits(ctx, effects, acceleration: np.ndarray, time_settings: dict) -> dict[str, float]:
-    """All limits, by name, in seconds."""
+def time_step_limits(ctx, effects, acceleration: np.ndarray, time_settings: dict,
+                     seconds: dict | None = None) -> dict[str, float]:
+    """All limits, by name, in seconds. ``seconds``: if given, each effect's wall time (s) spent on its
+    limit is added to ``seconds[effect.name]`` (the step profile: an effect's own time is its
+    acceleration and its limit)."""
     limits: dict[str, float] = {}
     for effect in effects:
+        t0 = perf_counter()
         for name, value in effect.time_step_limits(ctx, time_settings).items():
             limits[name] = min(value, limits.get(name, math.inf))
+        if seconds is not None:
+            seconds[effect.name] = seconds.get(effect.name, 0.0) + perf_counter() - t0
     amax = ctx.max_fluid_norm(acceleration)
     if amax > 0.0:
         limits["force"] = time_settings["force_number"] * math.sqrt(ctx.smoothing_length / amax)
@@ -34,11 +41,11 @@ class NoTimeStepLimit(ValueError):
     """Adaptive stepping with nothing to limit the step (no pressure or viscous effect, zero forces)."""
 
 
-def choose_time_step(ctx, effects, acceleration, time_settings) -> tuple[float, str]:
-    """(dt, name of the governing limit)."""
+def choose_time_step(ctx, effects, acceleration, time_settings, seconds: dict | None = None) -> tuple[float, str]:
+    """(dt, name of the governing limit); ``seconds`` as in ``time_step_limits``."""
     if time_settings["step"] == "fixed":
         return time_settings["dt"], "fixed"
-    limits = time_step_limits(ctx, effects, acceleration, time_settings)
+    limits = time_step_limits(ctx, effects, acceleration, time_settings, seconds)
     if not limits:
         raise NoTimeStepLimit("adaptive time step: no effect imposes a limit and every acceleration is zero; "
                               "set time.step = 'fixed' and time.dt, or time.max_dt")

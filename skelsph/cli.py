@@ -178,17 +178,19 @@ def cmd_faults(args) -> int:
 
 def cmd_throughput(args) -> int:
     from skelsph.output import write_json
-    from skelsph.report.page import FULL_SIZES, PERF_SIZES, measure_throughput, scaling_figure
+    from skelsph.report.page import scaling_figure
+    from skelsph.studies.throughput import FULL_SIZES, PERF_SIZES, measure_throughput
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     perf = measure_throughput(FULL_SIZES if args.full else PERF_SIZES, steps=args.steps)
     write_json(out / "throughput.json", perf)
     scaling_figure(perf, out)
-    print(f"{'size':8s} {'n_fluid':>8s} {'impl':10s} {'thr':>3s} {'step s':>9s} {'fps/s':>9s} {'x ref':>6s}")
+    print(f"from the column in motion (T = t sqrt(2g/a) = {perf['T_start']:g}); rebuilds: Verlet list builds per timed step")
+    print(f"{'size':8s} {'n_fluid':>8s} {'impl':10s} {'thr':>3s} {'step s':>9s} {'fps/s':>9s} {'x ref':>6s} {'rebuilds':>8s}")
     for r in perf["rows"]:
         print(f"{r['label']:8s} {r['n_fluid']:8d} {r['implementation']:10s} {r['threads']:3d} {r['step_seconds']:9.4f} "
-              f"{r['fluid_particle_steps_per_second']:9.3g} {r['speedup_vs_reference']:6.2f}")
+              f"{r['fluid_particle_steps_per_second']:9.3g} {r['speedup_vs_reference']:6.2f} {r['list_rebuilds_per_step']:8.2f}")
     print(f"throughput written to {out / 'throughput.json'} and {out / 'scaling.png'}")
     return 0
 
@@ -267,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("throughput", help="step time of reference and numba on the dam break at several sizes, and the scaling figure")
     p.add_argument("--full", action="store_true", help="up to 2D 100k and 3D 50k fluid particles (minutes)")
-    p.add_argument("--steps", type=int, default=3, help="timed steps per point (median)")
+    p.add_argument("--steps", type=int, default=30, help="timed steps per point, from the column in motion (their mean)")
     p.add_argument("--out", default="runs/throughput")
     p.set_defaults(func=cmd_throughput)
 

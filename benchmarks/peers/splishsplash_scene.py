@@ -1,16 +1,19 @@
-"""Run SPlisHSPlasH (PyPI ``pysplishsplash``) WCSPH on the skelsph dam-break scene and print its wall time.
+"""Run SPlisHSPlasH (PyPI ``pysplishsplash``) WCSPH on the skelsph dam-break scene and time a window of
+its steps in motion.
 
-    python splishsplash_scene.py DIM SPACING STEPS OUT_DIR
+    python splishsplash_scene.py DIM SPACING START_STEPS WINDOW_STEPS OUT_DIR
 
 Runs in its own process: the wheel needs its bundled GL libraries preloaded (LD_PRELOAD, set by the
 benchmark) and cannot be re-initialised within one process. The scene matches skelsph's dam break: the
 Martin & Moyce column (a x 2a, a = 0.05715 m; in 3D a deep, between walls where skelsph's depth is
 periodic), a closed box 9a x 4a around it, WCSPH (Becker & Teschner 2007,
 stiffness 50 000 Pa, exponent 7), Akinci 2012 boundary particles, cubic-spline kernel with support radius
-4 particle radii = 2 spacings, a fixed time step, no viscosity, no output. Prints one JSON line:
-``{"steps": STEPS, "run_seconds": T}`` after SPlisHSPlasH's own log (which gives the particle counts), where T is the wall time of ``SimulatorBase.run()``
-(initialisation excluded; the benchmark takes the difference of two step counts, so the first
-neighbour search and set-up cancel).
+4 particle radii = 2 spacings, a fixed time step, no viscosity, no output. It runs START_STEPS steps
+untimed (from rest to mid-collapse: the benchmark passes the steps to skelsph's ``moving.t_start()``),
+then times the next WINDOW_STEPS steps from a time-step callback (CompactNSearch searches every step, so
+the window holds WINDOW_STEPS searches). Prints one JSON line after SPlisHSPlasH's own log (which gives
+the particle counts): ``{"window_steps", "window_seconds", "front_start", "front_end", "time_start"}``,
+the fronts Z = max x / a at the window's ends showing that the fluid moved.
 """
 
 import json
@@ -71,15 +74,32 @@ def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
 
 
 def main() -> None:
-    dim, spacing, steps, out = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), Path(sys.argv[4])
+    dim, spacing, start, window = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+    out = Path(sys.argv[5])
     import pysplishsplash as sph
 
     base = sph.Exec.SimulatorBase()
-    base.init(useGui=False, sceneFile=str(scene(dim, spacing, steps, out)), outputDir=str(out / "output"))
-    t0 = time.perf_counter()
-    base.run()
-    seconds = time.perf_counter() - t0  # (run() cleans the simulation up: nothing of it may be touched after)
-    print(json.dumps({"steps": steps, "run_seconds": seconds}))
+    base.init(useGui=False, sceneFile=str(scene(dim, spacing, start + window + 1, out)), outputDir=str(out / "output"))
+    record = {"window_steps": window}
+    steps = [0]
+
+    def front() -> float:
+        fluid = sph.Simulation.getCurrent().getFluidModel(0)
+        return float(max(fluid.getPosition(i)[0] for i in range(fluid.numActiveParticles()))) / A
+
+    def after_step():  # called by run() after every step; the front is read outside the timed window
+        steps[0] += 1
+        if steps[0] == start:
+            record["front_start"] = front()
+            record["time_start"] = sph.TimeManager.getCurrent().getTime()
+            record["t0"] = time.perf_counter()
+        elif steps[0] == start + window:
+            record["window_seconds"] = time.perf_counter() - record.pop("t0")
+            record["front_end"] = front()
+
+    base.setTimeStepCB(after_step)
+    base.run()  # (run() cleans the simulation up: nothing of it may be touched after)
+    print(json.dumps(record))
 
 
 if __name__ == "__main__":

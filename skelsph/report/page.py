@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from skelsph.studies.executor import run_calls
+from skelsph.studies.throughput import measure_throughput
 from variants import variant_specs
 
 METRIC_CHANGE = 0.10  # relative change of a metric value flagged as a regression candidate
@@ -204,49 +205,8 @@ def regressions(current: dict, previous: dict | None) -> list[dict]:
 
 # -------------------------------------------------------------------------------------- performance
 
-PERF_SIZES = {"2d_0.5k": ("dam_break_2d", 0.05715 / 16), "2d_2k": ("dam_break_2d", 0.05715 / 32),
-              "2d_8k": ("dam_break_2d", 0.05715 / 64), "3d_2k": ("dam_break_3d", 0.05715 / 10),
-              "3d_8k": ("dam_break_3d", 0.05715 / 16)}
-FULL_SIZES = {**PERF_SIZES, "2d_10k": ("dam_break_2d", 0.05715 / 70.7), "2d_50k": ("dam_break_2d", 0.05715 / 158),
-              "2d_100k": ("dam_break_2d", 0.05715 / 224), "3d_10k": ("dam_break_3d", 0.05715 / 17.4),
-              "3d_30k": ("dam_break_3d", 0.05715 / 24.6), "3d_50k": ("dam_break_3d", 0.05715 / 29.8)}
-
-
-def measure_throughput(sizes: dict | None = None, steps: int = 3, threads: tuple = (1, 2)) -> dict:
-    """Median step time of the reference and numba (1 and 2 threads) on the dam break at each size;
-    compilation and the first neighbour search outside the timing. Same run, same machine: the ratios
-    are what to read (these machines are shared)."""
-    import numba
-    import numpy as np
-
-    from skelsph.build import build
-    from skelsph.case import load_case
-
-    rows = []
-    sizes = sizes or PERF_SIZES
-    for label, (name, dx) in sizes.items():
-        for impl, nthreads in [("reference", 1)] + [("numba", t) for t in threads if t <= numba.config.NUMBA_NUM_THREADS]:
-            numba.set_num_threads(nthreads)
-            sim = build(load_case(name, tier="coarse", overrides={"sph.spacing": dx}), impl)
-            sim.step(1.0)
-            times = []
-            for _ in range(steps):
-                t0 = time.perf_counter()
-                sim.step(1.0)
-                times.append(time.perf_counter() - t0)
-            step = float(np.median(times))
-            rows.append({"label": label, "case": name, "dimension": sim.settings.dim, "n_fluid": int(sim.state.n_fluid),
-                         "implementation": impl, "threads": nthreads, "step_seconds": step,
-                         "fluid_particle_steps_per_second": sim.state.n_fluid / step})
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    ref = {r["label"]: r["step_seconds"] for r in rows if r["implementation"] == "reference"}
-    for r in rows:
-        r["speedup_vs_reference"] = ref[r["label"]] / r["step_seconds"]
-    return {"rows": rows, "steps": steps}
-
-
 def saved_peer_rows(root: Path = REPO / ".benchmarks") -> list[dict]:
-    """The SPlisHSPlasH comparison from the newest saved pytest-benchmark run that has one
+    """The SPlisHSPlasH comparison from the newest saved pytest-benchmark run that has one timed in motion
     (benchmarks/peers, ``--benchmark-autosave``): it needs the optional pysplishsplash, so the report
     shows the last measurement, with its commit and date, rather than running it."""
     files = sorted(root.glob("*/*.json"), key=lambda f: f.stat().st_mtime, reverse=True) if root.exists() else []
@@ -255,14 +215,16 @@ def saved_peer_rows(root: Path = REPO / ".benchmarks") -> list[dict]:
             data = json.loads(f.read_text())
         except (OSError, ValueError):
             continue
-        rows = [b for b in data.get("benchmarks", []) if "ratio_vs_peer" in b.get("extra_info", {})]
+        # only runs timed in motion (peer_time_start): older saved runs timed a few steps from rest
+        rows = [b for b in data.get("benchmarks", []) if "peer_time_start" in b.get("extra_info", {})]
         if rows:
             info = data.get("commit_info", {})
             return [{"label": b["param"] if "param" in b else b["name"], "dimension": 2 if "2d" in b["name"] else 3,
                      "threads": b["extra_info"]["threads"], "n_fluid": b["extra_info"]["peer_n_fluid"],
                      "fluid_particle_steps_per_second": b["extra_info"]["peer_fluid_particle_steps_per_second"],
                      "ours": b["extra_info"]["fluid_particle_steps_per_second"], "ours_n_fluid": b["extra_info"]["n_fluid"],
-                     "ratio": b["extra_info"]["ratio_vs_peer"], "commit": str(info.get("id", ""))[:12],
+                     "ratio": b["extra_info"]["ratio_vs_peer"],
+                     "rebuilds": b["extra_info"].get("list_rebuilds_per_step"), "commit": str(info.get("id", ""))[:12],
                      "date": data.get("datetime", ""), "file": f.name} for b in rows]
     return []
 
@@ -452,8 +414,8 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
             "first_attempt": m.get("first_attempt", {}).get("variant"),
             "by_reference": [e for e, impl in (m.get("implementations") or {}).items() if "reference" in impl]
             if m["variant"] != "reference" else []})
-    control_overhead = [{"case": m["case"], "variant": m["variant"], "n_fluid": m["n_fluid"],
-                         "overhead": (m["metrics"].get("control_overhead") or {}).get("value"),
+    control_cost = [{"case": m["case"], "variant": m["variant"], "n_fluid": m["n_fluid"],
+                         "gate": (m["metrics"].get("control_share") or {}).get("tolerance"),
                          "share": ((m.get("profile") or {}).get("effect_share") or {}).get("skeletal_control"),
                          "setup": (m.get("setup_seconds") or {}).get("build"), "stepping": m["wall_seconds"],
                          "reused": ((m.get("effects_info") or {}).get("skeletal_control") or {}).get("fits_reused")}
@@ -463,7 +425,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
     ctx = {"prov": prov, "groups": groups, "figs": {k: [(_rel(p, out), c) for p, c in v] for k, v in figs.items()},
            "videos": [(_rel(p, out), c) for p, c in videos], "agreement": control["agreement"], "cheapest": cheapest,
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
-           "control_overhead": control_overhead, "thresholds": summary["thresholds"],
+           "control_cost": control_cost, "thresholds": summary["thresholds"],
            "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],

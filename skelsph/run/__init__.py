@@ -109,7 +109,6 @@ class Run:
                     "passed": True, "metrics": {}, "wall_seconds": self.clock.wall_seconds}
         values = {}
         if self.validator is not None:
-            self.validator.cpu_seconds = self.clock.cpu_seconds
             t0 = time.perf_counter()
             companions = run_companions(self.validator, case, sim)
             self.setup["companions"] = time.perf_counter() - t0

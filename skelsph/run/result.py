@@ -70,9 +70,10 @@ def evaluate_metrics(case, values: dict[str, float]) -> tuple[dict, bool]:
 
 
 def profile(stats) -> dict:
-    """Where the stepping time went: wall seconds in step(), in each effect's acceleration (with the
-    shared quantities it was the first to ask for: the neighbour search usually falls to the first
-    pairwise force), and the rest (integration, time-step rule, constraints); each effect's share."""
+    """Where the stepping time went: wall seconds in step(), in each effect's acceleration and time-step
+    limit (with the shared quantities it was the first to ask for: the neighbour search usually falls to
+    the first pairwise force), and the rest (integration, the force limit, constraints); each effect's
+    share of step(). Observations and frames are outside step(), so outside every share."""
     total = stats.step_seconds
     effects = dict(stats.effect_seconds)
     return {"step_seconds": total, "effect_seconds": effects, "other_seconds": total - sum(effects.values()),

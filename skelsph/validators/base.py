@@ -53,7 +53,6 @@ class Validator:
     name = "validator"
     parameters: dict[str, Param] = {}
     metrics: tuple[str, ...] = ()
-    cpu_seconds: float = math.nan  # CPU seconds (this thread) of the run loop: set by the runner before evaluate
 
     def __init__(self, params: dict, case):
         self.params = params

@@ -149,7 +149,8 @@ def dam_break_figure(runs: list[Path], out: Path) -> Path:
             data_plotted = True
         line, = ax1.plot(T, Z, "--", lw=1.2, label=f"{label}, raw")
         ax1.plot(T + s, Z, "-", lw=1.8, color=line.get_color(), label=f"{label}, shifted s = {s:.3f}")
-        ax2.plot(T, Hh, "-", lw=1.8, color=line.get_color(), label=label)
+        ax2.plot(T, Hh, "--", lw=1.2, color=line.get_color(), label=f"{label}, raw")
+        ax2.plot(T + s, Hh, "-", lw=1.8, color=line.get_color(), label=f"{label}, at the front's shift s = {s:.3f}")
     ax1.set_xlabel(r"T = t $\sqrt{2g/a}$")
     ax1.set_ylabel("front Z = x / a")
     ax1.set_xlim(0, 3.5)
@@ -158,7 +159,7 @@ def dam_break_figure(runs: list[Path], out: Path) -> Path:
     ax1.legend(fontsize=8)
     ax2.set_xlabel(r"T = t $\sqrt{2g/a}$")
     ax2.set_ylabel(r"residual height H = $\eta$ / (2a)")
-    ax2.set_title("residual column at the back wall")
+    ax2.set_title("residual column at the back wall (reported, not gated)")
     ax2.legend(fontsize=8)
     fig.tight_layout()
     path = out / "dam_break.png"

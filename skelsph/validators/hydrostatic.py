@@ -95,7 +95,8 @@ def hydrostatic_figure(runs: list[Path], out: Path) -> Path:
         ax.plot(d, d, "k-", lw=1.5, label=r"exact $\rho_0 g (H - y)$")
         ax.invert_yaxis()
         l1 = metrics["metrics"]["pressure_l1"]["value"]
-        ax.set_title(f"{metrics['case']} ({metrics['tier']}, n={metrics['n_fluid']})\nL1 error {100 * l1:.2f} % of $\\rho_0 g H$")
+        ax.set_title(f"{metrics['case']} ({metrics['tier']}, n={metrics['n_fluid']}), final state t = {st.time:.2f} s\n"
+                     f"L1 error {100 * l1:.2f} % of $\\rho_0 g H$ (at t = {st.time:.2f} s)", fontsize=10)
         ax.set_xlabel(r"pressure / $\rho_0 g H$")
         ax.set_ylabel("depth (H - y) / H")
         ax.legend(loc="lower left", fontsize=9)

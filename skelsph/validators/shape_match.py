@@ -28,9 +28,11 @@ class ShapeMatch(Validator):
       chamfer_over_dx     symmetric Chamfer distance (fluid particles vs target voxel centres) / dx
       inside_fraction     fraction of fluid particles with signed distance <= dx/2
       mass_change         |M(t) - M(0)| / M(0) over the fluid (exactly 0: particles keep their mass)
-      control_overhead    CPU time in the control effect / CPU time of everything else, over the run
-                          (= time with control / the same steps without it - 1, measured in one run,
-                          in thread CPU time so that other processes on the machine perturb it less)
+      control_share       the control effect's own wall time (its force and its time-step limit, the
+                          step profile's skeletal_control) / the wall time of the steps, over the run:
+                          observations, frames and the set-up (skeleton, fit: setup_seconds) are outside
+                          both. The gate max 0.2 is the claim "control adds at most a quarter to the
+                          uncontrolled step" (share = o / (1 + o) for an overhead o = 0.25)
       iou_uncontrolled    iou of the same case run with the control effect removed (0: not run)
     """
 
@@ -39,7 +41,7 @@ class ShapeMatch(Validator):
         "metric_time": Param("float", -1.0, "s", "when the shape metrics are taken (<0: last keyframe time)"),
         "compare_uncontrolled": Param("bool", True, doc="also run the case without control and report its IoU"),
     }
-    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead", "iou_uncontrolled",
+    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_share", "iou_uncontrolled",
                "wall_crossings", "wall_penetrations")
 
     def __init__(self, params, case):
@@ -94,10 +96,10 @@ class ShapeMatch(Validator):
         self.extra = {**(self.extra or {}), "metric_time": t_m}
         at = min(history, key=lambda h: abs(h["t"] - t_m))
         control = self._control(sim)
-        total = self.cpu_seconds  # CPU time of the run loop, same clock as control.seconds
         out = {k: at[k] for k in ("iou", "chamfer_over_dx", "inside_fraction")}
         out["mass_change"] = abs(history[-1]["mass"] - self.mass0) / self.mass0
-        out["control_overhead"] = control.seconds / (total - control.seconds) if control else math.nan
+        step = sim.stats.step_seconds
+        out["control_share"] = sim.stats.effect_seconds.get(control.name, 0.0) / step if step > 0 else math.nan
         out["iou_uncontrolled"] = self._uncontrolled_iou(companions["uncontrolled"]) if "uncontrolled" in companions else 0.0
         out.update(wall_metrics(sim))
         return out

@@ -94,7 +94,9 @@ def taylor_green_figure(runs: list[Path], out: Path) -> Path:
             axes[1].semilogy(data[:, 0], data[:, 2], "k-", lw=1.2, label="exact")
             exact_drawn = True
         m = metrics["metrics"]
-        label = f"{metrics['case']}: u_max err {m['umax_rel_error']['value']:.3f}, rate err {m['decay_rate_rel_error']['value']:.3f}"
+        t_check = case["validation"].get("check_time", 2.0)
+        label = (f"{metrics['case']}: at t = {t_check:g} s u_max err {m['umax_rel_error']['value']:.3f}, "
+                 f"rate err {m['decay_rate_rel_error']['value']:.3f}")
         axes[0].semilogy(t, [o["umax"] for o in obs], "-", color=f"C{k}", label=label)
         if "umode" in obs[0]:
             axes[0].semilogy(t, [o["umode"] for o in obs], ":", color=f"C{k}", label=f"{metrics['case']}: mode amplitude")

@@ -72,3 +72,26 @@ def test_cli_run_writes_results_and_a_failing_metric_exits_1(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 1
     assert "FAIL" in bad.stdout
+
+
+def test_profile_counts_each_effects_time_step_limit(monkeypatch):
+    """An effect's own time in the step profile is its acceleration and its time-step limit (the control's
+    share is read from it): a limit that takes 20 ms per step shows up in that effect's seconds."""
+    import time
+
+    from reference.effects.base import Effect
+    from skelsph.build import build
+
+    sim = build(load_case("hydrostatic_column_2d", tier="coarse"))
+    pressure = next(e for e in sim.effects if type(e).time_step_limits is not Effect.time_step_limits)
+    limits = pressure.time_step_limits
+
+    def slow(ctx, coefficients):
+        time.sleep(0.02)
+        return limits(ctx, coefficients)
+
+    monkeypatch.setattr(pressure, "time_step_limits", slow)
+    for _ in range(3):
+        sim.step(1.0)
+    assert sim.stats.effect_seconds[pressure.name] >= 0.06
+    assert sim.stats.step_seconds >= sum(sim.stats.effect_seconds.values())

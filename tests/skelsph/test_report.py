@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from skelsph.case import load_case
-from skelsph.report.page import build_report, measure_throughput, regressions
+from skelsph.report.page import build_report, regressions
+from skelsph.studies.throughput import measure_throughput
 from skelsph.run import run_case
 
 SMALL = {  # short runs: the page needs saved results, not passing ones

@@ -16,7 +16,7 @@ from skelsph.run import run_case
 # Cost gates measure the machine as much as the physics (CPU time under whatever else runs): the case
 # files keep them and `skelsph validate` / `make report` judge them; a unit test judges the physics only,
 # and the cost itself is benchmarked (benchmarks/test_control_cost.py: the control force's share of a step).
-COST_METRICS = ("control_overhead",)
+COST_METRICS = ("control_share",)
 
 
 def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba"):
@@ -76,10 +76,10 @@ def test_dam_break_3d_front_speed(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sphere_keyframe_2d", "sphere_keyframe_3d"])
 def test_sphere_keyframe(tmp_path, name):
-    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_overhead"])
+    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_share"])
     m = r["metrics"]
-    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_overhead"]["tolerance"]["max"] == 0.25
-    assert 0 < m["control_overhead"]["value"] < math.inf  # measured and reported; judged by the report, not here
+    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_share"]["tolerance"]["max"] == 0.2
+    assert 0 < m["control_share"]["value"] < 1  # measured and reported; judged by the report, not here
     assert m["iou_uncontrolled"]["tolerance"] is None  # reported, not a gate: the targets sit away from the fluid
 
 

@@ -31,8 +31,8 @@ class ShapeMatch(Validator):
       control_share       the control effect's own wall time (its force and its time-step limit, the
                           step profile's skeletal_control) / the wall time of the steps, over the run:
                           observations, frames and the set-up (skeleton, fit: setup_seconds) are outside
-                          both. The gate max 0.2 is the claim "control adds at most a quarter to the
-                          uncontrolled step" (share = o / (1 + o) for an overhead o = 0.25)
+                          both. Reported, not gated (a cost, measured under the machine's load): the
+                          paper's claim that control costs little is benchmarks/test_control_cost.py
       iou_uncontrolled    iou of the same case run with the control effect removed (0: not run)
     """
 

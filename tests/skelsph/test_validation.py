@@ -13,10 +13,8 @@ from skelsph.case import load_case
 from skelsph.run import run_case
 
 
-# Cost gates measure the machine as much as the physics (CPU time under whatever else runs): the case
-# files keep them and `skelsph validate` / `make report` judge them; a unit test judges the physics only,
-# and the cost itself is benchmarked (benchmarks/test_control_cost.py: the control force's share of a step).
-COST_METRICS = ("control_share",)
+# No case gates a cost (a time measured under whatever else runs is not physics): the control's share of
+# the step is reported, and the paper's claim that control costs little is benchmarks/test_control_cost.py.
 
 
 def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba"):
@@ -25,12 +23,11 @@ def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba
     metrics = result["metrics"]
     for m in expected_metrics:
         assert m in metrics and metrics[m]["tolerance"] is not None, f"{name}: {m} has no tolerance"
-    failed = {k: (v["value"], v["tolerance"]) for k, v in metrics.items() if v["passed"] is False
-              and k not in COST_METRICS}
+    failed = {k: (v["value"], v["tolerance"]) for k, v in metrics.items() if v["passed"] is False}
     assert not failed, f"{name}: failed metrics {failed}"
     for k, v in metrics.items():
         assert v["value"] is not None and math.isfinite(v["value"]), k
-    assert result["passed"] is True or all(k in COST_METRICS for k, v in metrics.items() if v["passed"] is False)
+    assert result["passed"] is True
     if variant == "numba":  # the compiled code ran (what the reference runs instead is recorded)
         assert result["variant"] == "numba" and any("numba" in v for v in result["implementations"].values())
     crossing_tol = metrics.get("wall_crossings", {}).get("tolerance")
@@ -76,10 +73,10 @@ def test_dam_break_3d_front_speed(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sphere_keyframe_2d", "sphere_keyframe_3d"])
 def test_sphere_keyframe(tmp_path, name):
-    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_share"])
+    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change"])
     m = r["metrics"]
-    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_share"]["tolerance"]["max"] == 0.2
-    assert 0 < m["control_share"]["value"] < 1  # measured and reported; judged by the report, not here
+    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_share"]["tolerance"] is None
+    assert 0 < m["control_share"]["value"] < 1  # measured and reported; the cost claim is a benchmark
     assert m["iou_uncontrolled"]["tolerance"] is None  # reported, not a gate: the targets sit away from the fluid
 
 

@@ -324,57 +324,165 @@ def _control_pairs_within(xc, hc, x):
 
 
 @njit
-def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, velocity_weight):
+def _cell_sort(x, rows, lower, cell, dims):
+    """Counting sort of the fluid ``rows`` into the cells of side ``cell`` of a grid from ``lower`` with
+    ``dims`` cells per axis: (start, order), the rows of cell k are order[start[k]:start[k + 1]],
+    ascending within each cell (the sort is stable)."""
+    n, d = rows.shape[0], x.shape[1]
+    ncell = 1
+    for m in range(d):
+        ncell *= dims[m]
+    key = np.empty(n, np.int64)
+    start = np.zeros(ncell + 1, np.int64)
+    for k in range(n):
+        idx = 0
+        for m in range(d):
+            q = min(max(int((x[rows[k], m] - lower[m]) / cell), 0), dims[m] - 1)
+            idx = idx * dims[m] + q
+        key[k] = idx
+        start[idx + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for k in range(n):
+        order[fill[key[k]]] = rows[k]
+        fill[key[k]] += 1
+    return start, order
+
+
+@njit_inline
+def _cell_box(xc_c, h, lower, cell, dims, lo_cell, span):
+    """Fill (lo_cell, span) with the cells the box [x_c - h, x_c + h] touches; returns their count."""
+    boxes = 1
+    for m in range(xc_c.shape[0]):
+        first = min(max(int((xc_c[m] - h - lower[m]) / cell), 0), dims[m] - 1)
+        last = min(max(int((xc_c[m] + h - lower[m]) / cell), 0), dims[m] - 1)
+        lo_cell[m], span[m] = first, last - first + 1
+        boxes *= span[m]
+    return boxes
+
+
+@njit_inline
+def _box_cell(b, lo_cell, span, dims):
+    """The grid index (row-major, last axis fastest) of the b-th cell of a box."""
+    idx, rest, stride = 0, b, 1
+    for m in range(dims.shape[0] - 1, -1, -1):
+        idx += (lo_cell[m] + rest % span[m]) * stride
+        rest //= span[m]
+        stride *= dims[m]
+    return idx
+
+
+@njit
+def _control_grid(x, rows, hc):
+    """(lower, cell, dims) of the fluid grid the compiled control searches: the fluid's bounding box in
+    cells of side max(min_c h_c / 2, the side that holds one fluid particle on average): a skeletal
+    support spans at least two cells (its box wastes little beyond its disc), and the grid has at most
+    about one cell per fluid particle."""
+    d, n = x.shape[1], rows.shape[0]
+    lower = np.full(d, np.inf)
+    upper = np.full(d, -np.inf)
+    for k in range(n):
+        for m in range(d):
+            lower[m] = min(lower[m], x[rows[k], m])
+            upper[m] = max(upper[m], x[rows[k], m])
+    volume = 1.0
+    for m in range(d):
+        if n == 0:
+            lower[m], upper[m] = 0.0, 0.0
+        volume *= max(upper[m] - lower[m], 1e-12)
+    cell = max(0.5 * hc.min() if hc.shape[0] else 1.0, (volume / max(n, 1)) ** (1.0 / d))
+    dims = np.empty(d, np.int64)
+    for m in range(d):
+        dims[m] = max(int(np.ceil(max(upper[m] - lower[m], 1e-12) / cell)), 1)
+    return lower, cell, dims
+
+
+@njit_parallel
+def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, velocity_weight, threads):
     """reference SkeletalControl.acceleration (plain mode) and its control-velocity limit in two passes
-    over the (skeletal c, fluid i) pairs with |x_c - x_i| < h_c, c ascending as the reference's pairs:
+    over the (skeletal c, fluid i) pairs with |x_c - x_i| < h_c:
     coverage_c = W(0, h_c) sum_i V_i w^_ci, alpha_c = 1 - min(1, coverage_c); then
     a_i += W_a alpha_c w^ (x_c - x_i) / max(|x_c - x_i|, 1e-12 h_c) + W_v w^ (v_c - v_i), with
-    w^ = (1 - |x_c - x_i|^2 / h_c^2)^3. Serial: the terms reach each a_i in the reference's order.
-    Returns (a, max_i sum_c w^_ci) (the latter for dt <= 1 / (W_v max_i sum_c w^))."""
+    w^ = (1 - |x_c - x_i|^2 / h_c^2)^3. Each c visits only the cells of the fluid grid (``_control_grid``)
+    that its support's bounding box touches, not every fluid particle. The coverage runs in parallel over
+    c; the forces over contiguous shares of c with equal pair counts, one per thread, each adding into its own copy of
+    the accelerations, summed at the end (the same terms as the reference, summed in another order).
+    ``threads``: numba's thread count. Returns (a, max_i sum_c w^_ci) (the latter for
+    dt <= 1 / (W_v max_i sum_c w^))."""
     nc, d, n = xc.shape[0], x.shape[1], x.shape[0]
+    lower, cell, dims = _control_grid(x, rows, hc)
+    start, order = _cell_sort(x, rows, lower, cell, dims)
     coverage = np.zeros(nc)
-    for c in range(nc):
+    hits = np.zeros(nc + 1, np.int64)  # pairs of each c, for the threads' shares of the force pass
+    for c in prange(nc):
+        lo_cell, span = np.empty(d, np.int64), np.empty(d, np.int64)
         h2 = hc[c] * hc[c]
-        for i in rows:
-            s = 0.0
-            for m in range(d):
-                t = xc[c, m] - x[i, m]
-                s += t * t
-            if s < h2:
-                q = 1.0 - s / h2
-                coverage[c] += mass[i] / rho[i] * (q * q * q)
-    a = np.zeros((n, d))
-    w_sum = np.zeros(n)
-    for c in range(nc):
-        h2 = hc[c] * hc[c]
-        alpha = 1.0 - min(1.0, coverage[c] * peak[c])
-        for i in rows:
-            s = 0.0
-            for m in range(d):
-                t = xc[c, m] - x[i, m]
-                s += t * t
-            if s < h2:
-                q = 1.0 - s / h2
-                w = q * q * q
-                pull = attraction_weight * alpha * w / max(np.sqrt(s), 1e-12 * hc[c])
-                drag = velocity_weight * w
+        total = 0.0
+        count = 0
+        for b in range(_cell_box(xc[c], hc[c], lower, cell, dims, lo_cell, span)):
+            idx = _box_cell(b, lo_cell, span, dims)
+            for k in range(start[idx], start[idx + 1]):
+                i = order[k]
+                s = 0.0
                 for m in range(d):
-                    a[i, m] += pull * (xc[c, m] - x[i, m]) + drag * (vc[c, m] - v[i, m])
-                w_sum[i] += w
+                    t = xc[c, m] - x[i, m]
+                    s += t * t
+                if s < h2:
+                    q = 1.0 - s / h2
+                    total += mass[i] / rho[i] * (q * q * q)
+                    count += 1
+        coverage[c] = total
+        hits[c + 1] = count
+    for c in range(nc):
+        hits[c + 1] += hits[c]
+    bounds = np.searchsorted(hits, np.arange(threads + 1) * (hits[nc] / threads))  # equal pairs per thread
+    bounds[0], bounds[threads] = 0, nc
+    A = np.zeros((threads, n, d))
+    S = np.zeros((threads, n))
+    for th in prange(threads):
+        lo_cell, span = np.empty(d, np.int64), np.empty(d, np.int64)
+        for c in range(bounds[th], bounds[th + 1]):
+            h2 = hc[c] * hc[c]
+            alpha = 1.0 - min(1.0, coverage[c] * peak[c])
+            for b in range(_cell_box(xc[c], hc[c], lower, cell, dims, lo_cell, span)):
+                idx = _box_cell(b, lo_cell, span, dims)
+                for k in range(start[idx], start[idx + 1]):
+                    i = order[k]
+                    s = 0.0
+                    for m in range(d):
+                        t = xc[c, m] - x[i, m]
+                        s += t * t
+                    if s < h2:
+                        q = 1.0 - s / h2
+                        w = q * q * q
+                        pull = attraction_weight * alpha * w / max(np.sqrt(s), 1e-12 * hc[c])
+                        drag = velocity_weight * w
+                        for m in range(d):
+                            A[th, i, m] += pull * (xc[c, m] - x[i, m]) + drag * (vc[c, m] - v[i, m])
+                        S[th, i] += w
+    a = A[0].copy()
+    w_sum = S[0].copy()
+    for th in range(1, threads):
+        a += A[th]
+        w_sum += S[th]
     return a, w_sum.max() if n else 0.0
 
 
 class SkeletalControlNumba(SkeletalControl):
-    """The control force compiled: its pair search (every skeletal-fluid distance, as the reference
-    computes them) and, in plain mode, the coverage, the forces and the control-velocity limit
-    (``_control_force``). The detail-preserving mode's filtered velocity (scipy's cKDTree) and its forces
+    """The control force compiled: in plain mode, the coverage, the forces and the control-velocity limit
+    (``_control_force``, searching a cell grid of the fluid: each skeletal particle visits the cells its
+    support touches); the pair search of the detail-preserving mode (every skeletal-fluid distance, as the
+    reference computes them). The detail-preserving mode's filtered velocity (scipy's cKDTree) and its forces
     run the reference's code on the compiled pairs."""
 
     def warm(self, dim: int) -> None:
         """Compile (or load from the cache) the control loops before the run, so that the compilation is
         not counted in the control overhead the validator measures."""
         one = np.zeros((1, dim))
-        _control_force(one, one, np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1), 0.0, 0.0)
+        _control_force(one, one, np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1), 0.0, 0.0,
+                       numba.get_num_threads())
         self.pairs_within(one, np.ones(1), one)
 
     @staticmethod
@@ -391,9 +499,10 @@ class SkeletalControlNumba(SkeletalControl):
         st = ctx.state
         xc, vc, hc = self.motion.state(st.time)
         hc = np.ascontiguousarray(hc, dtype=np.float64)
+        rows = np.flatnonzero(st.fluid)
         result = _control_force(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(vc, dtype=np.float64),
-                                hc, self._poly6_peak(hc), np.flatnonzero(st.fluid), st.position, st.velocity, st.mass,
-                                ctx.density, float(self.W_a), float(self.W_v))
+                                hc, self._poly6_peak(hc), rows, st.position, st.velocity, st.mass,
+                                ctx.density, float(self.W_a), float(self.W_v), numba.get_num_threads())
         self._force_cache = (ctx, result)
         self.seconds += time.thread_time() - t0
         return result

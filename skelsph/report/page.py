@@ -43,8 +43,7 @@ def choose_variant(case, sweep_points: list[dict] | None = None) -> tuple[str, b
     """(variant, fallback) to run ``case`` with.
 
     1. If a saved sweep ran this exact configuration (same resolved case hash), the fastest variant that
-       passed it there (e.g. the sphere keyframes: numba + fallback is faster but fails their
-       control-overhead gate, since the rest of the step got faster; the reference passes).
+       passed it there.
     2. Otherwise numba where at least one of the case's effects has a compiled twin (the others, e.g.
        the control force, then run the reference's code: fallback, recorded per effect in metrics.json
        ``implementations``); the reference where none has (nothing to gain)."""

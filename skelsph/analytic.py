@@ -11,8 +11,29 @@ def free_fall(x0: np.ndarray, v0: np.ndarray, g: np.ndarray, t: float):
 
 
 def hydrostatic_pressure(depth: np.ndarray, rest_density: float, g: float) -> np.ndarray:
-    """p = rho0 g (H - y), with depth = H - y (m); Pa."""
+    """p = rho0 g (H - y), with depth = H - y (m); Pa: the incompressible column."""
     return rest_density * g * depth
+
+
+def hydrostatic_pressure_compressible(height: np.ndarray, fill_height: float, rest_density: float, g: float,
+                                      density_of_pressure, samples: int = 4001) -> np.ndarray:
+    """The exact hydrostatic pressure (Pa) at ``height`` y above the floor (m) of a column of a barotropic
+    fluid rho(p) (``density_of_pressure``, kg/m^3, the case's equation of state) that holds the mass of
+    rest_density x fill_height per unit floor area, as the SPH column does (particles keep their mass).
+
+    dp/dy = -g rho(p) with p = 0 at the free surface; the floor carries the whole weight, p(0) = rho0 g H.
+    With the depth below the surface d(p) = int_0^p dp' / (g rho(p')), the surface sits at
+    H' = d(rho0 g H) and p(y) inverts d(p) = H' - y. For the ideal-gas EOS p = k (rho - rho0) this is
+    p = rho0 k ((1 + g H / k) exp(-g y / k) - 1), H' = (k / g) ln(1 + g H / k); it differs from
+    rho0 g (H - y) by up to rho0 g H (g H / 2k) at the surface (0.5 % at c = sqrt(k) = 10 sqrt(g H)): the
+    weakly compressible model's own answer, which the incompressible formula is not. Trapezoidal
+    quadrature on ``samples`` pressures (relative error below 1e-9 for the cases' equations of state)."""
+    p_floor = rest_density * g * fill_height
+    p = np.linspace(0.0, p_floor, samples)
+    inv = 1.0 / (g * np.asarray(density_of_pressure(p), dtype=np.float64))
+    depth = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(p))])
+    surface = depth[-1]
+    return np.interp(surface - np.asarray(height, dtype=np.float64), depth, p, left=0.0, right=p_floor)
 
 
 def poiseuille_series(y, t, L, nu, F, n_terms=200):

@@ -357,7 +357,8 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
     results = [m for _, m, _ in runs]
     t0 = time.perf_counter()
     figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": []}
-    captions = {"hydrostatic_pressure": "Hydrostatic pressure against p = rho0 g (H - y), 2D and 3D.",
+    captions = {"hydrostatic_pressure": "Hydrostatic pressure against the exact column of the case's equation of state "
+                                        "(within rho0 g H (g H / 2 c^2) of rho0 g (H - y)), 2D and 3D.",
                 "dam_break": "Dam-break surge front (raw and with the fitted time shift) and residual height against "
                              "Martin & Moyce 1952, 2D and 3D.",
                 "channel_flows": "Poiseuille and Couette profiles: SPH and py-pde against the Morris 1997 series.",

@@ -1,4 +1,4 @@
-"""Validator: Fluid at rest in a walled tank: p = rho0 g (H - y) with H the fill height."""
+"""Validator: Fluid at rest in a walled tank against the exact hydrostatic column of its equation of state."""
 
 from __future__ import annotations
 
@@ -18,7 +18,10 @@ from .base import Validator, figure_for, register, wall_metrics
 
 @register
 class HydrostaticExact(Validator):
-    """Fluid at rest in a walled tank: p = rho0 g (H - y) with H the fill height.
+    """Fluid at rest in a walled tank: dp/dy = -rho(p) g, whose exact solution for the case's equation of
+    state holding the mass rho0 H per unit floor area (H the fill height) is
+    analytic.hydrostatic_pressure_compressible; for the ideal-gas EOS p = k (rho - rho0),
+    p(y) = rho0 k ((1 + g H / k) exp(-g y / k) - 1), within rho0 g H (g H / 2k) of rho0 g (H - y).
 
     Metrics (all pressures relative to rho0 g H, evaluated on the final state; speed over the
     observations after ``settle_time``):
@@ -52,12 +55,14 @@ class HydrostaticExact(Validator):
         self.floor = b["container_lower"][self.up]
         self.H = params["fill_height"]
 
-    def errors(self, state, rho0, g, support):
-        """Pressure errors of ``state`` relative to rho0 g H (pure function of the state)."""
+    def errors(self, state, eos, g, support):
+        """Pressure errors of ``state`` relative to rho0 g H (pure function of the state), against the exact
+        column of the case's equation of state ``eos`` (analytic.hydrostatic_pressure_compressible)."""
         y = state.position[state.fluid, self.up] - self.floor
         p = state.pressure[state.fluid]
+        rho0 = eos.rest_density
         scale = rho0 * g * self.H
-        exact = analytic.hydrostatic_pressure(self.H - y, rho0, g)
+        exact = analytic.hydrostatic_pressure_compressible(y, self.H, rho0, g, eos.density)
         err = np.abs(p - exact) / scale
         interior = y < self.H - 2.0 * support
         bottom = y < self.case["sph"]["spacing"]
@@ -69,7 +74,7 @@ class HydrostaticExact(Validator):
 
     def evaluate(self, sim, history, companions):
         g = self.params["gravity"] or float(np.linalg.norm(next(e for e in sim.effects if e.name == "gravity").g))
-        out = self.errors(sim.state, sim.settings.eos.rest_density, g, sim.settings.support_radius)
+        out = self.errors(sim.state, sim.settings.eos, g, sim.settings.support_radius)
         settled = [h["max_speed"] for h in history if h["t"] >= self.params["settle_time"]]
         out["max_speed"] = float(max(settled) / math.sqrt(g * self.H)) if settled else math.nan
         out.update(wall_metrics(sim))
@@ -91,8 +96,14 @@ def hydrostatic_figure(runs: list[Path], out: Path) -> Path:
         y = st.position[st.fluid, up] - floor
         p = st.pressure[st.fluid]
         ax.plot(p / (rho0 * g * H), (H - y) / H, ".", ms=2.5, alpha=0.6, label="SPH fluid particles")
-        d = np.linspace(0, 1, 50)
-        ax.plot(d, d, "k-", lw=1.5, label=r"exact $\rho_0 g (H - y)$")
+        from reference.equation_of_state import EQUATIONS_OF_STATE
+
+        eos_params = dict(case["fluid"]["eos"])
+        eos = EQUATIONS_OF_STATE[eos_params.pop("type")](rest_density=rho0, **eos_params)
+        yy = np.linspace(0.0, H, 200)
+        exact = analytic.hydrostatic_pressure_compressible(yy, H, rho0, g, eos.density)
+        ax.plot(exact / (rho0 * g * H), (H - yy) / H, "k-", lw=1.5, label="exact column of the case's EOS")
+        ax.plot((H - yy) / H, (H - yy) / H, "k:", lw=1.0, label=r"incompressible $\rho_0 g (H - y)$")
         ax.invert_yaxis()
         l1 = metrics["metrics"]["pressure_l1"]["value"]
         ax.set_title(f"{metrics['case']} ({metrics['tier']}, n={metrics['n_fluid']}), final state t = {st.time:.2f} s\n"

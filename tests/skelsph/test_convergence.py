@@ -1,0 +1,50 @@
+"""Accuracy that converges: the error of the hydrostatic column and of Poiseuille flow falls from the
+coarse to the fine tier (resolution 2x apart), and the hydrostatic column passes its fine-tier gates
+(the case file's), with the compiled variant. The full studies are `skelsph converge`."""
+
+import numpy as np
+import pytest
+
+from reference.equation_of_state import IdealGasMueller2003, TaitMonaghan1994
+from skelsph import analytic
+from skelsph.case import load_case
+from skelsph.run import run_case
+
+
+def test_exact_column_of_the_equation_of_state():
+    """The quadrature against the ideal-gas closed form p = rho0 k ((1 + gH/k) e^{-gy/k} - 1); the floor
+    carries the weight; the incompressible limit; a Tait column sits between."""
+    rho0, g, H, k = 1000.0, 9.81, 0.5, 490.5
+    y = np.linspace(0.0, 0.99 * H, 41)  # below the compressed column's surface H' = (k/g) ln(1 + gH/k) = 0.9975 H
+    p = analytic.hydrostatic_pressure_compressible(y, H, rho0, g, IdealGasMueller2003(rho0, k).density)
+    closed = rho0 * k * ((1 + g * H / k) * np.exp(-g * y / k) - 1)
+    assert np.abs(p - closed).max() < 1e-9 * rho0 * g * H
+    assert abs(p[0] - rho0 * g * H) < 1e-9 * rho0 * g * H
+    gap = (analytic.hydrostatic_pressure(H - y, rho0, g) - p) / (rho0 * g * H)
+    assert 0.0 <= gap.min() and abs(gap.max() - g * H / (2 * k)) < 2e-4  # up to g H / 2 c^2 near the surface
+    assert analytic.hydrostatic_pressure_compressible(np.array([H]), H, rho0, g, IdealGasMueller2003(rho0, k).density)[0] == 0
+    stiff = analytic.hydrostatic_pressure_compressible(y, H, rho0, g, IdealGasMueller2003(rho0, 1e9).density)
+    assert np.abs(stiff - analytic.hydrostatic_pressure(H - y, rho0, g)).max() < 1e-5 * rho0 * g * H
+    tait = analytic.hydrostatic_pressure_compressible(y, H, rho0, g, TaitMonaghan1994(rho0, np.sqrt(k)).density)
+    assert np.all(tait <= analytic.hydrostatic_pressure(H - y, rho0, g) + 1e-6)
+
+
+def _run(name, tier, tmp_path):
+    return run_case(load_case(name, tier=tier), tmp_path / f"{name}-{tier}", variant="numba", fallback=True,
+                    progress=False)
+
+
+@pytest.mark.slow
+def test_hydrostatic_column_converges(tmp_path):
+    coarse, fine = _run("hydrostatic_column_2d", "coarse", tmp_path), _run("hydrostatic_column_2d", "fine", tmp_path)
+    assert fine["passed"], {k: v for k, v in fine["metrics"].items() if v["passed"] is False}
+    for metric in ("pressure_l1", "pressure_linf_interior"):
+        assert fine["metrics"][metric]["value"] < coarse["metrics"][metric]["value"], metric
+
+
+@pytest.mark.slow
+def test_poiseuille_converges(tmp_path):
+    coarse, fine = _run("poiseuille_2d", "coarse", tmp_path), _run("poiseuille_2d", "fine", tmp_path)
+    for when in ("early", "mid", "steady"):
+        metric = f"rms_error_{when}"
+        assert fine["metrics"][metric]["value"] < coarse["metrics"][metric]["value"], metric

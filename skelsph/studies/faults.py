@@ -39,7 +39,7 @@ FAULTS = (
     Fault("gravity_10pc_hydrostatic", "gravity 10 % too strong in the hydrostatic column's effect (the exact "
           "pressure takes g from [validation])", "hydrostatic_column_2d",
           {"effects.gravity.acceleration": [0.0, -10.791]}, ("pressure_l1", "bottom_pressure_error")),
-    Fault("one_wall_layer", "one layer of wall particles where the kernel support needs two (a truncated wall)",
+    Fault("one_wall_layer", "one layer of wall particles where the kernel support (4 dx) needs four (a truncated wall)",
           "hydrostatic_column_2d", {"boundary.layers": 1},
           ("pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings")),
     Fault("free_slip_channel", "free-slip walls where the case says no-slip (Poiseuille)", "poiseuille_2d",

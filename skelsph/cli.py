@@ -104,7 +104,7 @@ def cmd_converge(args) -> int:
     from skelsph.studies.convergence import print_convergence, run_convergence
 
     out = Path(args.out or f"runs/converge-{Path(args.case).stem}")
-    summary = run_convergence(args.case, out, _overrides(args.set), jobs=args.jobs)
+    summary = run_convergence(args.case, out, _overrides(args.set), jobs=args.jobs, variant=args.variant)
     print_convergence(summary)
     print(f"convergence written to {out / 'convergence.json'} and {summary['figure']}")
     return 0 if summary["passed"] else 1
@@ -229,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.add_argument("--out", help="results directory (default runs/converge-CASE)")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    p.add_argument("--variant", default="numba", choices=tuple(VARIANTS), help="implementation of every run (default numba)")
     p.set_defaults(func=cmd_converge)
 
     p = sub.add_parser("sweep", help="accuracy against cost: cases x options x variants, table and Pareto plots")

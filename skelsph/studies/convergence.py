@@ -22,16 +22,19 @@ from reference.params import CaseError
 
 from .executor import run_calls, worker_count
 
-def _run_one(name: str, spacing: float, overrides: dict, out: Path) -> dict:
+def _run_one(name: str, spacing: float, overrides: dict, out: Path, variant: str = "reference") -> dict:
     from skelsph.case import load_case
     from skelsph.run import run_case
 
     case = load_case(name, tier=None, overrides={**overrides, "sph.spacing": spacing})
-    return run_case(case, out, frames=False, progress=False)
+    return run_case(case, out, variant=variant, fallback=variant != "reference", frames=False, progress=False)
 
 
-def run_convergence(name: str, out: str | Path, overrides: dict | None = None, jobs: int | None = None) -> dict:
-    """Run the study of case ``name`` into ``out`` and write convergence.json and convergence.png."""
+def run_convergence(name: str, out: str | Path, overrides: dict | None = None, jobs: int | None = None,
+                    variant: str = "numba") -> dict:
+    """Run the study of case ``name`` into ``out`` and write convergence.json and convergence.png; each
+    spacing runs with ``variant`` (the compiled one by default, with the reference's code for any
+    effect it has no twin of: its agreement with the reference is tested)."""
     from skelsph import eulerian
     from skelsph.case import load_case
     from skelsph.output import write_json
@@ -49,7 +52,7 @@ def run_convergence(name: str, out: str | Path, overrides: dict | None = None, j
     jobs = worker_count(jobs, len(spacings))
     print(f"convergence of {base.name}: {len(spacings)} spacings on {jobs} process(es)", file=sys.stderr)
     dirs = [out / f"N{conv['length'] / s:.4g}" for s in spacings]
-    calls = [(name, s, overrides, d) for s, d in zip(spacings[::-1], dirs[::-1])]
+    calls = [(name, s, overrides, d, variant) for s, d in zip(spacings[::-1], dirs[::-1])]
     results = run_calls(_run_one, calls, jobs=jobs)[::-1]  # the finest first, so the pool finishes together
     sizes = [conv["length"] / s for s in spacings]
     sph = []
@@ -69,7 +72,7 @@ def run_convergence(name: str, out: str | Path, overrides: dict | None = None, j
         value = orders[key[: -len("_order")]]["sph"]
         ok = math.isfinite(value) and (tol["min"] is None or value >= tol["min"]) and (tol["max"] is None or value <= tol["max"])
         checks[key] = {"value": value, "tolerance": tol, "passed": bool(ok)}
-    summary = {"case": base.name, "length": conv["length"], "metrics": conv["metrics"], "sph": sph,
+    summary = {"case": base.name, "variant": variant, "length": conv["length"], "metrics": conv["metrics"], "sph": sph,
                "grid": grid, "orders": orders, "checks": checks,
                "passed": all(c["passed"] for c in checks.values())}
     write_json(out / "convergence.json", summary)

@@ -196,7 +196,10 @@ def cmd_throughput(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from skelsph import __version__
+
     parser = argparse.ArgumentParser(prog="skelsph", description="controllable SPH: reference, validation, reports")
+    parser.add_argument("--version", action="version", version=f"skelsph {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("run", help="run one case and write its results directory")

@@ -71,7 +71,7 @@ def neighbours_figure(out: Path) -> Path:
     st, s = sim.state, sim.settings
     ctx = StepContext(st, s)
     pairs = ctx.pairs
-    h = s.support_radius
+    H = s.support_radius
     f = np.flatnonzero(st.fluid)
     i = f[np.argmin(np.linalg.norm(st.position[f] - np.median(st.position[f], axis=0), axis=1))]
     nb = pairs.j[pairs.i == i]
@@ -80,17 +80,13 @@ def neighbours_figure(out: Path) -> Path:
     ax.plot(st.position[~st.fluid, 0], st.position[~st.fluid, 1], ".", color="0.6", ms=3, label="wall particles")
     ax.plot(st.position[nb, 0], st.position[nb, 1], "o", mfc="none", mec="tab:red", ms=6, label=f"{len(nb)} neighbours of i")
     ax.plot(*st.position[i], "k*", ms=12, label="particle i")
-    ax.add_patch(plt.Circle(st.position[i], h, fill=False, ls="--", color="k"))
-    lo = np.floor(st.position[i] / h) * h
-    for k in range(-2, 4):  # the cell grid (cell size = support radius) around i
-        ax.axvline(lo[0] + k * h, color="0.8", lw=0.7)
-        ax.axhline(lo[1] + k * h, color="0.8", lw=0.7)
-    ax.set_xlim(st.position[i, 0] - 2.5 * h, st.position[i, 0] + 2.5 * h)
-    ax.set_ylim(st.position[i, 1] - 2.5 * h, st.position[i, 1] + 2.5 * h)
+    ax.add_patch(plt.Circle(st.position[i], H, fill=False, ls="--", color="k"))
+    ax.set_xlim(st.position[i, 0] - 2.5 * H, st.position[i, 0] + 2.5 * H)
+    ax.set_ylim(st.position[i, 1] - 2.5 * H, st.position[i, 1] + 2.5 * H)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"cells of side h = {h * 1000:.2f} mm: only the 3 x 3 cells around i are searched", fontsize=10)
+    ax.set_title(f"support radius H = {H * 1000:.2f} mm: the k-d tree returns every particle inside the circle", fontsize=10)
     ax.legend(fontsize=8, loc="upper right")
     return _save(fig, out, "neighbours")
 
@@ -230,10 +226,12 @@ def control_force_figure(out: Path) -> Path:
 STAGES = [
     ("Smoothing kernels", "reference/smoothing_kernels.py", kernels_figure,
      "Every field is a kernel-weighted sum over neighbours. Müller 2003's poly6 (density), spiky (pressure gradient) and "
-     "viscosity kernels, the cubic spline and Wendland C2: each vanishes at the support radius h and integrates to one."),
+     "viscosity kernels, the cubic spline and Wendland C2: each vanishes at the support radius H and integrates to one."),
     ("Neighbours", "reference/neighbours.py", neighbours_figure,
-     "Only particles closer than h interact. Particles are binned in cells of side h, so each particle looks in the 3 x 3 "
-     "(3D: 3 x 3 x 3) cells around its own; the pairs (i, j, r_ij, |r_ij|) are built once per step and shared by every effect."),
+     "Only particles closer than the support radius H interact. The reference finds them with scipy's k-d tree "
+     "(cKDTree.query_pairs; periodic axes through its boxsize); the pairs (i, j, r_ij, |r_ij|) are built once per step and "
+     "shared by every effect. The numba variant bins particles in cells of side H instead, and keeps Verlet candidate "
+     "lists within 1.15 H that it rebuilds only when a particle has moved more than 0.075 H."),
     ("Density and pressure", "reference/context.py", density_figure,
      "The density is either summed (rho_i = sum_j m_j W_ij) or integrated from its rate (continuity); the equation of state "
      "turns it into pressure. Wall particles get their pressure from the fluid next to them (Adami 2012)."),

@@ -172,7 +172,11 @@ def case_path(name_or_path: str | Path) -> Path:
         return p
     matches = sorted(CASES_DIR.rglob(f"{name_or_path}.toml"))
     if not matches:
-        raise CaseError(str(name_or_path), "case", str(name_or_path), "no such case (see `skelsph cases`)")
+        import difflib
+
+        near = difflib.get_close_matches(str(name_or_path), [p.stem for p in available_cases()], n=3, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(near)}?" if near else ""
+        raise CaseError(str(name_or_path), "case", str(name_or_path), f"no such case (see `skelsph cases`){hint}")
     return matches[0]
 
 
@@ -256,7 +260,7 @@ def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: 
     tiers = raw.pop("tiers", {})
     if not isinstance(tiers, dict) or not all(isinstance(t, dict) for t in tiers.values()):
         raise CaseError(file, "tiers", tiers, "expected tables [tiers.<name>] of overrides")
-    if tier is not None:
+    if tier is not None and tiers:  # a case without [tiers] runs with its own values at any tier
         if tier not in tiers:
             raise CaseError(file, "tier", tier, f"no such tier (this case has: {', '.join(sorted(tiers)) or 'none'})")
         for key, value in tiers[tier].items():

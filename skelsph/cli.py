@@ -27,10 +27,18 @@ def _overrides(pairs: list[str]) -> dict:
 def cmd_cases(args) -> int:
     from skelsph.case import available_cases, read_toml
 
+    rows = []
     for path in available_cases():
         raw = read_toml(path)
         c = raw.get("case", {})
-        print(f"{path.stem:28s} {c.get('dimension', '?')}D  {c.get('group', 'canonical'):10s} {c.get('description', '')}")
+        rows.append((c.get("group", "canonical"), path.stem, f"{c.get('dimension', '?')}D",
+                     ",".join(sorted(raw.get("tiers", {}))) or "-", c.get("description", "")))
+    print(f"{'case':28s} {'dim':4s} {'tiers':12s} description")
+    for group in sorted({r[0] for r in rows}):
+        print(f"\n[{group}]")
+        for _, name, dim, tiers, description in sorted(r for r in rows if r[0] == group):
+            print(f"{name:28s} {dim:4s} {tiers:12s} {description}")
+    print(f"\n{len(rows)} cases; run one with `skelsph run CASE --tier coarse`")
     return 0
 
 

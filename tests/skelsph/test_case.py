@@ -117,6 +117,8 @@ def test_missing_file_and_unknown_case_are_refused(tmp_path):
         load_case(tmp_path / "nope.toml")
     with pytest.raises(CaseError, match="no such case"):
         load_case("no_such_case")
+    with pytest.raises(CaseError, match="did you mean dam_break_2d"):  # the nearest names are suggested
+        load_case("dam_brake_2d")
 
 
 @pytest.mark.parametrize("key", ["sph.no_such_key", "nosection.x", "effects.viscosity_mueller2003.kinematic_viscosity", ""])
@@ -128,6 +130,12 @@ def test_overrides_that_name_no_key_are_refused(key):
 def test_unknown_tier_is_refused():
     with pytest.raises(CaseError, match="no such tier"):
         load_case("free_fall", tier="ultra")
+
+
+def test_a_case_without_tiers_runs_with_its_own_values_at_any_tier(tmp_path):
+    path = write_case(tmp_path, GOOD)
+    assert "tiers" not in GOOD
+    assert load_case(path, tier="coarse")["sph"]["spacing"] == load_case(path, tier=None)["sph"]["spacing"]
 
 
 def _cli(*args):

@@ -158,6 +158,12 @@ def cmd_sweep(args) -> int:
 def cmd_report(args) -> int:
     from skelsph.report.page import run_report
 
+    if args.from_results:
+        runs = Path(args.from_results)
+        if not runs.is_dir() or not any((d / "metrics.json").exists() for d in runs.iterdir() if d.is_dir()):
+            what = "does not exist" if not runs.exists() else "holds no run directory (a folder with metrics.json)"
+            raise CaseError("skelsph report", "--from-results", str(runs), f"{what}: nothing to draw, nothing written")
+
     if args.convergence and not args.from_results:
         from skelsph.case import load_case
         from skelsph.studies.convergence import print_convergence, run_convergence

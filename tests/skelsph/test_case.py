@@ -158,3 +158,11 @@ def test_cli_lists_cases():
     assert out.returncode == 0
     for name in ("free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d"):
         assert name in out.stdout
+
+
+def test_report_from_missing_or_empty_results_exits_2_and_writes_nothing(tmp_path):
+    (tmp_path / "empty").mkdir()
+    for runs in (tmp_path / "missing", tmp_path / "empty"):
+        out = _cli("report", "--from-results", str(runs), "--out", str(tmp_path / "page"))
+        assert out.returncode == 2 and "--from-results" in out.stderr and out.stderr.count("\n") == 1
+        assert not (tmp_path / "page").exists()

@@ -344,7 +344,7 @@ def control_section(runs: list, out: Path) -> dict:
 def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
                  sweeps: list[Path] | None = None, movies: bool = True) -> Path:
     """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json."""
-    from jinja2 import Environment, FileSystemLoader, select_autoescape
+    from jinja2 import Environment, FileSystemLoader
 
     from skelsph.report.figures import validation_figures
     from skelsph.output import write_json
@@ -420,7 +420,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
                          "setup": (m.get("setup_seconds") or {}).get("build"), "stepping": m["wall_seconds"],
                          "reused": ((m.get("effects_info") or {}).get("skeletal_control") or {}).get("fits_reused")}
                         for _, m, _ in runs if "skeletal_control" in (m.get("implementations") or {})]
-    env = Environment(loader=FileSystemLoader(Path(__file__).parent / "templates"), autoescape=select_autoescape())
+    env = Environment(loader=FileSystemLoader(Path(__file__).parent / "templates"), autoescape=True)  # every value escaped; the templates hold the markup
     env.filters["fmt"] = _fmt
     ctx = {"prov": prov, "groups": groups, "figs": {k: [(_rel(p, out), c) for p, c in v] for k, v in figs.items()},
            "videos": [(_rel(p, out), c) for p, c in videos], "agreement": control["agreement"], "cheapest": cheapest,

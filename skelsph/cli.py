@@ -141,17 +141,22 @@ def cmd_sweep(args) -> int:
     jobs = args.jobs or os.cpu_count() or 1
     threads = args.threads or (max(1, (os.cpu_count() or 1) // jobs) if args.executor == "local" else 1)
     with executor(args.executor, jobs, fresh_workers=True) as pool:
-        results = run_sweep(pts, out, pool, threads=threads)
+        results = run_sweep(pts, out, pool, threads=threads, force=args.force)
     figures = pareto_figures(results, out)
-    print(f"{'case':24s} {'variant':10s} {'options':40s} {'status':7s} {'pass':5s} {'worst/tol':>9s} {'wall s':>8s}")
+    print(f"{'case':24s} {'variant':10s} {'status':7s} {'pass':5s} {'worst/tol':>9s} {'wall s':>8s}  worst metric; options")
     for r in results:
         ratio = "-" if r.get("worst_ratio") is None else f"{r['worst_ratio']:.3g}"
-        print(f"{r['case']:24s} {r['variant']:10s} {json.dumps(r['overrides'])[:40]:40s} {r['status']:7s} "
-              f"{str(r['passed']):5s} {ratio:>9s} {r['wall_seconds']:8.1f}")
+        wall = "-" if r.get("wall_seconds") is None else f"{r['wall_seconds']:.1f}"
+        why = r.get("worst_metric") or r.get("error", "")
+        print(f"{r['case']:24s} {r['variant']:10s} {r['status']:7s} {str(r['passed']):5s} {ratio:>9s} {wall:>8s}  "
+              f"{why}; {json.dumps(r['overrides'])}")
     for (case, tier), best in cheapest_passing(results).items():
         print(f"cheapest passing {case} ({tier}): " + ("none" if best is None else
               f"{best['variant']} {json.dumps(best['overrides'])} ({best['wall_seconds']:.1f} s)"))
     print(f"sweep written to {out / 'sweep.csv'}, {out / 'sweep.json'} and {len(figures)} Pareto figure(s)")
+    if not any(r["passed"] for r in results):
+        print("no point passed its gates", file=sys.stderr)
+        return 1
     return 0 if all(r["status"] == "ok" for r in results) else 1
 
 
@@ -259,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, help="numba threads per point (default: cores / jobs; dask: 1)")
     p.add_argument("--out", default="runs/sweep")
     p.add_argument("--tabulate", action="store_true", help="run nothing: table and figures of every finished point saved in --out (any code version)")
+    p.add_argument("--force", action="store_true", help="rerun every point, also those with a saved result")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("cases", help="list the cases")

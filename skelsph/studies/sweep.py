@@ -96,10 +96,11 @@ def points(cases: list[str], tier: str | list[str], variants: list[str], options
         for combo in itertools.product(*(options[k] for k in keys)):
             overrides = {sub: v for k, v in zip(keys, combo) for sub in k.split("+")}  # linked keys share v
             case = load_case(name, tier=tier, overrides=overrides)
+            source = str(Path(name).resolve()) if Path(name).suffix == ".toml" else name  # a case file, or a name
             for variant in variants:
                 key = hashlib.sha256(json.dumps([case.hash, variant, commit]).encode()).hexdigest()[:16]
-                out.append({"case": case.name, "tier": tier, "variant": variant, "overrides": overrides,
-                            "case_hash": case.hash, "commit": commit, "key": key})
+                out.append({"case": case.name, "source": source, "tier": tier, "variant": variant,
+                            "overrides": overrides, "case_hash": case.hash, "commit": commit, "key": key})
     return out
 
 
@@ -116,14 +117,15 @@ def run_point(point: dict, out_dir: str) -> dict:
     record = dict(point)
     t0 = time.perf_counter()
     try:
-        case = load_case(point["case"], tier=point["tier"], overrides=point["overrides"])
+        case = load_case(point.get("source", point["case"]), tier=point["tier"], overrides=point["overrides"])
         variant, fallback = parse_variant(point["variant"])
         r = run_case(case, where / "run", variant=variant, frames=False, progress=False, fallback=fallback,
                      threads=point.get("threads"))
-        ratios = [x for m in r["metrics"].values() if (x := gate_ratio(m)) is not None]
+        ratios = {k: x for k, m in r["metrics"].items() if (x := gate_ratio(m)) is not None}
         record.update({"status": "ok", "passed": r["passed"], "wall_seconds": r["wall_seconds"],
                        "particle_steps_per_second": r["particle_steps_per_second"], "n_fluid": r["n_fluid"],
-                       "worst_ratio": max(ratios) if ratios else None,
+                       "worst_ratio": max(ratios.values()) if ratios else None,
+                       "worst_metric": max(ratios, key=ratios.get) if ratios else None,
                        "skeletal_particles": (r.get("effects_info", {}).get("skeletal_control") or {}).get(
                            "control_particles"),  # the moving skeletal particles of a control case
                        "metrics": {k: m["value"] for k, m in r["metrics"].items()}})
@@ -137,8 +139,10 @@ def run_point(point: dict, out_dir: str) -> dict:
     return record
 
 
-def run_sweep(pts: list[dict], out: str | Path, executor: Executor | None, threads: int | None = None) -> list[dict]:
-    """Run the points not yet done (reusing finished result.json files) and write sweep.csv/json.
+def run_sweep(pts: list[dict], out: str | Path, executor: Executor | None, threads: int | None = None,
+              force: bool = False) -> list[dict]:
+    """Run the points not yet done (reusing finished result.json files; ``force``: rerun every point) and
+    write sweep.csv/json.
     ``threads``: numba threads per point (recorded; not part of the key). ``executor`` None: run
     nothing, tabulate the finished points and mark the others ``status = "not run"``."""
     out = Path(out)
@@ -147,7 +151,7 @@ def run_sweep(pts: list[dict], out: str | Path, executor: Executor | None, threa
     results, todo = {}, []
     for p in pts:
         done = out / "points" / p["key"] / "result.json"
-        if done.exists():
+        if done.exists() and not force:
             results[p["key"]] = {**json.loads(done.read_text()), "cached": True}
         else:
             todo.append(p)

@@ -94,3 +94,20 @@ def test_minimum_gates_count_and_failing_points_are_never_on_the_front():
     slow_passing = {"status": "ok", "passed": True, "worst_ratio": 0.9, "wall_seconds": 5.0}
     slower_worse = {"status": "ok", "passed": True, "worst_ratio": 0.95, "wall_seconds": 9.0}
     assert pareto([fast_failing, slow_passing, slower_worse]) == [False, True, False]
+
+
+def test_a_case_file_path_sweeps_and_force_reruns_the_cached_points(tmp_path):
+    import shutil
+
+    from skelsph.data import CASES_DIR
+
+    path = tmp_path / "my_free_fall.toml"
+    shutil.copy(CASES_DIR / "free_fall.toml", path)
+    pts = points([str(path)], "coarse", ["reference"], {"time.integrator": ["symplectic_euler", "leapfrog_kdk"]})
+    first = run_sweep(pts, tmp_path / "sweep", SerialExecutor())
+    assert [r["status"] for r in first] == ["ok", "ok"] and [r["passed"] for r in first] == [False, True]
+    assert first[0]["worst_metric"] in ("position_rel_error", "velocity_rel_error")
+    again = run_sweep(pts, tmp_path / "sweep", SerialExecutor())
+    assert all(r["cached"] for r in again)
+    forced = run_sweep(pts, tmp_path / "sweep", SerialExecutor(), force=True)
+    assert not any(r["cached"] for r in forced)

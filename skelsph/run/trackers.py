@@ -9,7 +9,7 @@ observers work the same way). The loop itself (skelsph.run.loop) knows none of t
   CheckpointTracker   an explicit checkpoint every ``time.checkpoint_interval`` simulated seconds, every
                       ``time.checkpoint_wall_interval`` wall seconds, and on SIGINT
   GuardTracker        the run-time guard after each step (skelsph.guard)
-  ProgressTracker     a tqdm bar on a terminal and progress.jsonl always
+  ProgressTracker     a tqdm bar on a terminal, a line every LINE_SECONDS otherwise, progress.jsonl always
   ClockTracker        wall and CPU seconds over every segment of a resumed run
 """
 
@@ -141,11 +141,15 @@ class GuardTracker(Tracker):
 
 
 class ProgressTracker(Tracker):
-    """Every 20 steps: advance the bar (on a terminal), append a JSON line (step, time, dt, governing limit)."""
+    """Every 20 steps: advance the bar (on a terminal; elsewhere, e.g. a log file or CI, print a line to
+    stderr at most every ``LINE_SECONDS`` of wall time), append a JSON line (step, time, dt, governing limit)."""
+
+    LINE_SECONDS = 5.0
 
     def __init__(self, name: str, out: Path, t0: float, t1: float, show: bool, append: bool):
         self.name, self.path, self.t0, self.t1, self.show, self.append = name, out / "progress.jsonl", t0, t1, show, append
         self.bar = self.log = None
+        self.lines = False
 
     def start(self, sim):
         self.log = open(self.path, "a" if self.append else "w")
@@ -155,6 +159,9 @@ class ProgressTracker(Tracker):
 
             self.bar = tqdm(total=self.t1 - self.t0, initial=self.last - self.t0, desc=self.name, unit="s(sim)",
                             leave=False)
+        elif self.show:
+            self.lines, self.wall0 = True, wallclock.perf_counter()
+            self.next_line = self.wall0 + self.LINE_SECONDS
 
     def after_step(self, sim, dt):
         if sim.n_steps % 20:
@@ -162,6 +169,12 @@ class ProgressTracker(Tracker):
         t = sim.state.time
         if self.bar is not None:
             self.bar.update(t - self.last)
+        elif self.lines and wallclock.perf_counter() >= self.next_line:
+            now = wallclock.perf_counter()
+            done = (t - self.t0) / max(self.t1 - self.t0, 1e-300)
+            print(f"{self.name}: t = {t:.4g} of {self.t1:.4g} s ({100 * done:.0f} %), step {sim.n_steps}, "
+                  f"{now - self.wall0:.0f} s wall", file=sys.stderr, flush=True)
+            self.next_line = now + self.LINE_SECONDS
         self.log.write(json.dumps({"step": sim.n_steps, "time": t, "dt": dt, "limit": sim.stats.limit}) + "\n")
         self.log.flush()
         self.last = t

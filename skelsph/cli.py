@@ -42,6 +42,47 @@ def cmd_cases(args) -> int:
     return 0
 
 
+def cmd_show(args) -> int:
+    """The resolved case (tier and --set applied), its gates, its particle count and an estimated cost."""
+    import math
+
+    import tomli_w
+
+    from skelsph.build import check_memory, estimated_bytes
+    from skelsph.case import load_case
+    from skelsph.run import _toml_ready
+
+    case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
+    print(f"# {case.name} ({case.file}), tier {args.tier}, hash {case.hash[:16]}")
+    print(tomli_w.dumps(_toml_ready(case.data)))
+    v = case["validation"]
+    print("gates:" if v and v.get("tolerances") else "gates: none")
+    for metric, tol in ((v or {}).get("tolerances") or {}).items():
+        bounds = " and ".join(f"{k} {tol[k]:g}" for k in ("min", "max") if tol.get(k) is not None)
+        print(f"  {metric:28s} {bounds}{'   (invariant)' if tol.get('invariant') else ''}")
+    dx, dim = case["sph"]["spacing"], case.dim
+    n = check_memory(case)
+    n_fluid = len(case["fluid_points"]) + sum(
+        math.prod(max(round((u - lo) / dx), 0) for lo, u in zip(b["lower"], b["upper"])) for b in case["fluid_blocks"])
+    t = case["time"]
+    eos = case["fluid"]["eos"]
+    c = math.sqrt(eos["stiffness"]) if "stiffness" in eos else eos.get("sound_speed")
+    if t["step"] == "fixed":
+        dt, how = t["dt"], "fixed step"
+    elif c:
+        dt, how = t["cfl_number"] * 0.5 * case["sph"]["support_factor"] * dx / c, "acoustic CFL at rest (an upper bound)"
+    else:
+        dt, how = None, ""
+    print(f"particles: about {n_fluid} fluid, {n} in all (fluid blocks and points: cases placed by the control "
+          f"fit count theirs at build); memory about {estimated_bytes(n, dim, case['sph']['support_factor']) / 2**20:.0f} MiB")
+    if dt:
+        steps = t["end"] / dt
+        at_least = "" if t["step"] == "fixed" else "at least "
+        print(f"cost: end {t['end']:g} s, dt about {dt:.3g} s ({how}): {at_least}about {steps:.3g} steps, "
+              f"{steps * n:.3g} particle-steps (numba: ~2e6 fluid-particle-steps/s on one core, see `skelsph throughput`)")
+    return 0
+
+
 def cmd_run(args) -> int:
     from skelsph.case import load_case
     from skelsph.run import resume_run, run_case
@@ -245,6 +286,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-frames", action="store_true")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("show", help="the resolved case, its gates, particle count and an estimated cost")
+    p.add_argument("case")
+    p.add_argument("--tier", default="coarse")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("converge", help="run a case's [convergence] study: errors and orders, SPH and py-pde")
     p.add_argument("case")

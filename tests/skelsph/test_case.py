@@ -166,3 +166,11 @@ def test_report_from_missing_or_empty_results_exits_2_and_writes_nothing(tmp_pat
         out = _cli("report", "--from-results", str(runs), "--out", str(tmp_path / "page"))
         assert out.returncode == 2 and "--from-results" in out.stderr and out.stderr.count("\n") == 1
         assert not (tmp_path / "page").exists()
+
+
+def test_show_prints_the_resolved_case_its_gates_and_its_size():
+    out = _cli("show", "hydrostatic_column_2d", "--tier", "fine")
+    assert out.returncode == 0, out.stderr
+    assert '"sph.spacing" = 0.01' in out.stdout and "spacing = 0.01" in out.stdout
+    assert "pressure_l1                  max 0.003" in out.stdout and "about 2500 fluid" in out.stdout
+    assert _cli("show", "no_such_case").returncode == 2

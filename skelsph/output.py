@@ -41,9 +41,17 @@ def points3(position: np.ndarray) -> np.ndarray:
     return np.column_stack([position, np.zeros(len(position))])
 
 
+FRAME_UNITS = ("points m", "velocity m/s", "density kg/m^3", "pressure Pa", "scalar (the case's scalar unit)",
+               "kind (see kind_meaning)", "mass kg", "id (particle index, the same in every frame)")
+
+
 def write_frame(path: Path, state) -> None:
-    """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, scalar, kind, mass."""
+    """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, scalar, kind, mass
+    and id (the particle's index, constant over the run), and field data that describe them: ``time`` (s),
+    ``units`` (one "name unit" line per array) and ``kind_meaning`` ("0 FLUID", "1 WALL", ...)."""
     import pyvista as pv
+
+    from reference.state import ParticleKind
 
     cloud = pv.PolyData(points3(state.position))
     cloud.point_data["velocity"] = points3(state.velocity)
@@ -52,6 +60,10 @@ def write_frame(path: Path, state) -> None:
     cloud.point_data["scalar"] = state.scalar
     cloud.point_data["kind"] = state.kind.astype(np.int32)
     cloud.point_data["mass"] = state.mass
+    cloud.point_data["id"] = np.arange(len(state.mass), dtype=np.int64)
+    cloud.field_data["time"] = np.array([state.time], dtype=np.float64)
+    cloud.field_data["units"] = list(FRAME_UNITS)
+    cloud.field_data["kind_meaning"] = [f"{k.value} {k.name}" for k in ParticleKind]
     tmp = Path(path).with_name(f".tmp_{Path(path).name}")
     cloud.save(str(tmp))
     os.replace(tmp, path)

@@ -57,9 +57,12 @@ def test_run_directory_contents(tmp_path):
     assert len(reader.time_values) == 3  # t = 0, 0.1, 0.2
     reader.set_active_time_value(reader.time_values[-1])
     frame = reader.read()[0]
-    for name in ("velocity", "density", "pressure", "kind", "mass"):
+    for name in ("velocity", "density", "pressure", "kind", "mass", "id"):
         assert name in frame.point_data
     np.testing.assert_allclose(frame.points[:, :2], state["position"])
+    np.testing.assert_array_equal(frame.point_data["id"], np.arange(len(state["mass"])))
+    assert list(frame.field_data["kind_meaning"]) == ["0 FLUID", "1 WALL"]  # the frame describes itself
+    assert "pressure Pa" in list(frame.field_data["units"]) and float(frame.field_data["time"][0]) == 0.2
 
 
 def test_cli_run_writes_results_and_a_failing_metric_exits_1(tmp_path):

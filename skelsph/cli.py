@@ -143,7 +143,8 @@ def cmd_validate(args) -> int:
     out = Path(args.out or f"runs/validate-{args.tier}")
     from skelsph.studies.validate import validate
 
-    results = validate(args.cases, args.tier, out, _overrides(args.set), frames=not args.no_frames, jobs=args.jobs)
+    results = validate(args.cases, args.tier, out, _overrides(args.set), frames=not args.no_frames, jobs=args.jobs,
+                       variant=args.variant)
     _print_table(results)
     print(f"validation written to {out / 'validation.json'}")
     return 0 if all(r["passed"] for r in results) else 1
@@ -285,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out")
     p.add_argument("--no-frames", action="store_true")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    p.add_argument("--variant", default="reference", choices=tuple(VARIANTS),
+                   help="implementation of every run (a compiled one with the reference's code where it has no twin)")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("show", help="the resolved case, its gates, particle count and an estimated cost")

@@ -8,16 +8,17 @@ from pathlib import Path
 from .executor import run_calls, worker_count
 
 
-def _run_one(case, out: Path, frames: bool) -> dict:
+def _run_one(case, out: Path, frames: bool, variant: str = "reference") -> dict:
     from skelsph.run import run_case
 
-    return run_case(case, out, frames=frames, progress=False)
+    return run_case(case, out, variant=variant, fallback=variant != "reference", frames=frames, progress=False)
 
 
 def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = None, frames: bool = True,
-             jobs: int | None = None) -> list[dict]:
+             jobs: int | None = None, variant: str = "reference") -> list[dict]:
     """Run ``cases`` (default: every canonical case with a validation table) on ``jobs`` processes
-    (default: one per core) and write validation.json."""
+    (default: one per core) with ``variant`` (a compiled one runs the reference's code for any effect it
+    has no twin of) and write validation.json."""
     from skelsph.case import available_cases, load_case, read_toml
     from skelsph.output import write_json
 
@@ -36,11 +37,11 @@ def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = No
         done[order[k].name] = r
         print(f"  {r['case']}: {'passed' if r['passed'] else 'FAILED'} ({r['wall_seconds']:.1f} s)", file=sys.stderr)
 
-    run_calls(_run_one, [(c, out / c.name, frames) for c in order], jobs=jobs, on_done=report)
+    run_calls(_run_one, [(c, out / c.name, frames, variant) for c in order], jobs=jobs, on_done=report)
     results = [done[c.name] for c in loaded]
-    summary = {"tier": tier, "passed": all(r["passed"] for r in results),
+    summary = {"tier": tier, "variant": variant, "passed": all(r["passed"] for r in results),
                "cases": {r["case"]: {"passed": r["passed"], "run_dir": r["case"], "metrics": r["metrics"],
-                                     "wall_seconds": r["wall_seconds"], "n_fluid": r["n_fluid"],
+                                     "variant": r["variant"], "wall_seconds": r["wall_seconds"], "n_fluid": r["n_fluid"],
                                      "particle_steps_per_second": r["particle_steps_per_second"]} for r in results}}
     write_json(out / "validation.json", summary)
     return results

@@ -1,6 +1,7 @@
 """Case files: every case loads at every tier; every kind of bad input gets one clear line naming the
 file, the key and the value; the CLI exits 2 without a traceback."""
 
+import json
 import subprocess
 import sys
 import textwrap
@@ -174,3 +175,10 @@ def test_show_prints_the_resolved_case_its_gates_and_its_size():
     assert '"sph.spacing" = 0.01' in out.stdout and "spacing = 0.01" in out.stdout
     assert "pressure_l1                  max 0.003" in out.stdout and "about 2500 fluid" in out.stdout
     assert _cli("show", "no_such_case").returncode == 2
+
+
+def test_validate_takes_a_variant(tmp_path):
+    out = _cli("validate", "free_fall", "--variant", "numba", "--out", str(tmp_path), "--no-frames", "--jobs", "1")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads((tmp_path / "validation.json").read_text())
+    assert summary["variant"] == "numba" and summary["cases"]["free_fall"]["variant"] == "numba"

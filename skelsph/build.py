@@ -52,15 +52,23 @@ def wall_particles(container_lower, container_upper, walls, layers, spacing) -> 
 
 
 def fluid_from_control(case: Case, control) -> np.ndarray:
-    """Lattice cells where the control's initial RBF density is >= threshold rho0 (the fit's n_i
-    particles around each skeletal particle, as the paper initialises the fluid)."""
+    """The fluid the control's initial RBF density rho^ describes, on the lattice of spacing dx.
+    count = "threshold": the cells where rho^ >= threshold rho0. count = "fit" (the paper: the RBF decides
+    how many fluid particles each skeletal particle carries): sum_i n_i cells, n_i = W_i (sqrt(pi) h_i)^d
+    / m (reference.control.rbf), those of highest rho^ (ties broken by the lattice order)."""
     dx = case["sph"]["spacing"]
     lo, hi = control.initial_bounds()
     lo = np.floor(lo / dx) * dx
     hi = np.ceil(hi / dx) * dx
     pts = lattice(lo, hi, dx)
     rho0 = case["fluid"]["rest_density"]
-    return pts[control.initial_density(pts) >= case["fluid_from_control"]["threshold"] * rho0]
+    rho = control.initial_density(pts)
+    spec = case["fluid_from_control"]
+    if spec["count"] == "fit":
+        n = int(round(control.initial_fit().particle_counts(rho0 * dx ** case.dim).sum()))
+        order = np.argsort(-rho, kind="stable")
+        return pts[np.sort(order[:min(n, len(pts))])]
+    return pts[rho >= spec["threshold"] * rho0]
 
 
 def block_points(block: dict, spacing: float, rng: np.random.Generator) -> np.ndarray:

@@ -114,6 +114,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
     "fluid_from_control": {
         "threshold": Param("float", 0.5, doc="fill lattice cells where rho^(x) >= threshold rho0",
                            check=lambda v: None if 0 < v < 1 else "must be in (0, 1)"),
+        "count": Param("str", "threshold", doc="threshold (the level above) or fit: the sum of the fit's counts "
+                       "n_i, on the lattice cells of highest rho^ (the paper)", choices=("threshold", "fit")),
     },
     "validation": {
         "type": Param("str", doc="validator name (skelsph.validators)"),

@@ -69,6 +69,44 @@ def write_frame(path: Path, state) -> None:
     os.replace(tmp, path)
 
 
+def write_skeleton_frame(path: Path, control, t: float) -> None:
+    """The skeletal particles of a control effect at time t as VTK PolyData: point data velocity (m/s),
+    control_radius h_c (m), rbf_weight W_c (kg/m^3) and force_scale s_c (1, or W_c / rho0 with the
+    paper's fitted weighting); field data time and units, as the fluid frames."""
+    import pyvista as pv
+
+    x, v, h = control.motion.state(t)
+    cloud = pv.PolyData(points3(np.asarray(x, float)))
+    cloud.point_data["velocity"] = points3(np.asarray(v, float))
+    cloud.point_data["control_radius"] = np.asarray(h, float)
+    cloud.point_data["rbf_weight"] = np.asarray(control.motion.weights_at(t), float)
+    cloud.point_data["force_scale"] = np.asarray(control.scales(t), float)
+    cloud.field_data["time"] = np.array([t], dtype=np.float64)
+    cloud.field_data["units"] = ["points m", "velocity m/s", "control_radius m", "rbf_weight kg/m^3", "force_scale 1"]
+    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
+    cloud.save(str(tmp))
+    os.replace(tmp, path)
+
+
+def write_target(path: Path, target, spacing: float) -> None:
+    """A keyframe's target for ParaView: in 3D its surface (the zero level of its signed distance sampled
+    at ``spacing``, marching cubes), in 2D the centres of its voxels."""
+    import pyvista as pv
+
+    from reference.control.voxels import voxelise
+
+    grid = voxelise(target, spacing, pad=2)
+    if target.dim == 3:
+        image = pv.ImageData(dimensions=grid.mask.shape, spacing=(spacing,) * 3, origin=tuple(grid.origin + 0.5 * spacing))
+        image.point_data["signed_distance"] = target.signed_distance(grid.centres())
+        mesh = image.contour([0.0], scalars="signed_distance")
+    else:
+        mesh = pv.PolyData(points3(grid.occupied()))
+    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
+    mesh.save(str(tmp))
+    os.replace(tmp, path)
+
+
 def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
     """ParaView series index: one DataSet per (time, relative file name)."""
     lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]

@@ -3,7 +3,8 @@
 KeyframeMotion: the skeletal sets of successive keyframes are padded to a common count N (a set
 repeats its own particles cyclically), matched by ``scipy.optimize.linear_sum_assignment`` on squared
 distance, and interpolated linearly in time, x_c(t) = (1 - s) x_c^k + s x_c^{k+1} (El'Beem
-``initTimeArray``); the radii interpolate the same way. Velocities are the exact time derivative of
+``initTimeArray``); the radii and the fitted RBF weights interpolate the same way (a particle repeated
+r times by the padding carries W / r in each copy, so the padded model keeps the fitted density). Velocities are the exact time derivative of
 the piecewise-linear motion, (x^{k+1} - x^k) / (t_{k+1} - t_k). Before the first keyframe and after
 the last the particles rest.
 
@@ -24,6 +25,13 @@ def pad_cyclic(points: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([points] * reps)[:n]
 
 
+def pad_weights(weights: np.ndarray, n: int) -> np.ndarray:
+    """The weights of ``pad_cyclic(points, n)``, each divided by how often its particle appears."""
+    padded = pad_cyclic(np.asarray(weights, float), n)
+    copies = pad_cyclic(np.arange(len(weights)), n)
+    return padded / np.bincount(copies, minlength=len(weights))[copies]
+
+
 EASINGS = ("linear", "smoothstep")
 
 
@@ -32,24 +40,29 @@ class KeyframeMotion:
     leave and reach each keyframe at rest, the animator's ease-in/ease-out), u = (t - t_k)/(t_k+1 - t_k)."""
 
     def __init__(self, times: list[float], positions: list[np.ndarray], radii: list[np.ndarray],
-                 easing: str = "linear"):
+                 easing: str = "linear", weights: list[np.ndarray] | None = None):
         if easing not in EASINGS:
             raise ValueError(f"unknown easing {easing!r} (known: {', '.join(EASINGS)})")
         self.easing = easing
         if any(b <= a for a, b in zip(times, times[1:])):
             raise ValueError(f"keyframe times must increase, got {times}")
         n = max(len(p) for p in positions)
+        if weights is None:
+            weights = [np.ones(len(p)) for p in positions]
         pos = [pad_cyclic(positions[0], n)]
         rad = [pad_cyclic(radii[0], n)]
-        for p, r in zip(positions[1:], radii[1:]):
-            p, r = pad_cyclic(p, n), pad_cyclic(r, n)
+        wts = [pad_weights(weights[0], n)]
+        for p, r, w in zip(positions[1:], radii[1:], weights[1:]):
+            p, r, w = pad_cyclic(p, n), pad_cyclic(r, n), pad_weights(w, n)
             cost = ((pos[-1][:, None, :] - p[None, :, :]) ** 2).sum(axis=2)
             _, order = linear_sum_assignment(cost)
             pos.append(p[order])
             rad.append(r[order])
+            wts.append(w[order])
         self.times = np.asarray(times, float)
         self.positions = np.stack(pos)  # (K, N, d)
         self.radii = np.stack(rad)  # (K, N)
+        self.weights = np.stack(wts)  # (K, N), kg/m^3
 
     @property
     def n(self) -> int:
@@ -78,11 +91,20 @@ class KeyframeMotion:
         r = (1 - s) * self.radii[k] + s * self.radii[k + 1]
         return x, v, r
 
+    def weights_at(self, t: float) -> np.ndarray:
+        """The RBF weights W_c(t) (kg/m^3), interpolated as the positions are."""
+        if len(self.times) == 1:
+            return self.weights[0]
+        k, s, _ = self._segment(t)
+        return (1 - s) * self.weights[k] + s * self.weights[k + 1]
+
 
 class PathMotion:
-    def __init__(self, final_positions: np.ndarray, radii: np.ndarray, groups: np.ndarray, paths: list[dict]):
+    def __init__(self, final_positions: np.ndarray, radii: np.ndarray, groups: np.ndarray, paths: list[dict],
+                 weights: np.ndarray | None = None):
         self.final = np.asarray(final_positions, float)
         self.radii = np.asarray(radii, float)
+        self.weights = np.ones(len(self.final)) if weights is None else np.asarray(weights, float)
         self.groups = np.asarray(groups, int)
         self.paths = {}
         for p in paths:
@@ -114,3 +136,7 @@ class PathMotion:
                 direction = (offsets[k + 1] - offsets[k]) / max(s[k + 1] - s[k], 1e-300)
                 v[sel] = direction * s[-1] / (t1 - t0)
         return x, v, self.radii
+
+    def weights_at(self, t: float) -> np.ndarray:
+        """The RBF weights W_c (kg/m^3): the last keyframe's, carried along the paths."""
+        return self.weights

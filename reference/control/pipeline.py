@@ -1,6 +1,12 @@
 """The control pipeline for one keyframe: target -> voxels -> Reeb graph -> skeletal particles -> RBF fit.
 
 Returns everything the control effect, the report and the tests need, with the time of each stage.
+
+``volume_sampling`` is the baseline the paper argues against (Thürey et al. 2006): control particles on
+a regular lattice of spacing L through the target's volume, with no Reeb graph and no fit. Each
+particle gets the radius h = L (control radius kappa L) and the weight that makes the Gaussians'
+sum integrate to the target's mass, W = rho0 (L / (sqrt(pi) L))^d = rho0 pi^(-d/2) (equations.md §6:
+M_i = W_i (sqrt(pi) h_i)^d = rho0 L^d, the mass of the particle's lattice cell).
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rbf import RBFFit, fit_rbf
+from .rbf import Agreement, RBFFit, fit_rbf
 from .reeb import ReebGraph, build_reeb_graph
 from .skeleton import SkeletalParticles, place_skeletal_particles
 from .targets import Target
@@ -21,7 +27,7 @@ from .voxels import VoxelGrid, voxelise
 class KeyframeSkeleton:
     target: Target
     grid: VoxelGrid
-    graph: ReebGraph
+    graph: ReebGraph | None  # None for volume sampling
     particles: SkeletalParticles
     fit: RBFFit
     timings: dict = field(default_factory=dict)
@@ -29,7 +35,7 @@ class KeyframeSkeleton:
 
 def skeletonise(target: Target, spacing: float, rest_density: float, max_arc_spacing: float,
                 min_arc_length: float, contour_spacing: float | None, prune_length: float,
-                fit_radii: bool = True, axis: int | None = None) -> KeyframeSkeleton:
+                fit_radii: bool = True, axis: int | None = None, conserve_mass: bool = False) -> KeyframeSkeleton:
     t0 = time.perf_counter()
     grid = voxelise(target, spacing)
     if not grid.mask.any():
@@ -38,10 +44,33 @@ def skeletonise(target: Target, spacing: float, rest_density: float, max_arc_spa
     t1 = time.perf_counter()
     particles = place_skeletal_particles(graph, grid, max_arc_spacing, min_arc_length, contour_spacing)
     t2 = time.perf_counter()
-    fit = fit_rbf(target, particles.position, rest_density, spacing, fit_radii=fit_radii)
+    fit = fit_rbf(target, particles.position, rest_density, spacing, fit_radii=fit_radii, conserve_mass=conserve_mass)
     t3 = time.perf_counter()
     timings = {"reeb_graph": t1 - t0, "placement": t2 - t1, "rbf_fit_total": t3 - t2, **fit.timings}
     return KeyframeSkeleton(target, grid, graph, particles, fit, timings)
+
+
+def volume_sampling(target: Target, spacing: float, rest_density: float, lattice_spacing: float) -> KeyframeSkeleton:
+    """The Thürey et al. 2006 baseline (module doc): control particles at the centres of the lattice cells
+    of side ``lattice_spacing`` that lie inside the target (at least one, the target's voxel nearest its
+    centroid)."""
+    t0 = time.perf_counter()
+    grid = voxelise(target, spacing)
+    if not grid.mask.any():
+        raise ValueError(f"target {target.name} holds no voxel at spacing {spacing} m (empty or too small)")
+    lo, hi = target.bounds()
+    axes = [np.arange(lo[k] + 0.5 * lattice_spacing, hi[k], lattice_spacing) for k in range(target.dim)]
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1).reshape(-1, target.dim)
+    pts = pts[target.inside(pts)] if len(pts) else pts
+    if not len(pts):
+        occ = grid.occupied()
+        pts = occ[[np.argmin(np.linalg.norm(occ - occ.mean(axis=0), axis=1))]]
+    n, d = len(pts), target.dim
+    radii = np.full(n, float(lattice_spacing))
+    weights = np.full(n, rest_density * np.pi ** (-d / 2))
+    fit = RBFFit(pts, radii, weights, 0.0, 0, Agreement(0.0, 0.0, 0.0, 0.0, 0.0), {}, 0, 0)
+    particles = SkeletalParticles(pts, np.full(n, 3))  # origin 3: volume sample
+    return KeyframeSkeleton(target, grid, None, particles, fit, {"placement": time.perf_counter() - t0})
 
 
 def groups_of(particles: np.ndarray, grid: VoxelGrid) -> np.ndarray:

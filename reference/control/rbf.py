@@ -12,6 +12,13 @@ Fit, all on the one problem P(lambda, h):  min_w ||H w - y||^2 + lambda ||w||^2 
 * joint fit of weights and radii (z = (w, log h)) by SLSQP, then the convex problem re-solved at the
   fitted radii and cross-checked again.
 
+Optionally (``conserve_mass``, an extension: the paper leaves the model's total open) the fit keeps the
+target's mass, sum_i W_i (sqrt(pi) h_i)^d = rho0 V with V the target's voxel volume (its lattice cells
+x dx^d), as one linear equality on the weights (and, in the joint fit, one smooth equality in (w, log h)):
+SLSQP and cvxpy take it as a constraint, NNLS as a row of weight mu = 1e4 ||H||_F / ||a|| (a penalty
+whose constraint residual is O(1 / mu^2), below the agreement tolerances). Without it the unconstrained
+fit's Gaussian tails make the counts n_i sum 5-14 % above V / dx^d on this suite's targets.
+
 The fit is solved on y / rho0 (weights scale with y, lambda does not) and scaled back.
 From the fit: cut-off radius for control h_c = kappa h_i (kappa = 2, A11) and the fluid particles a
 centre carries, n_i = W_i (sqrt(pi) h_i)^d / m_fluid.
@@ -73,27 +80,34 @@ def gcv_lambda(H, y, lam0: float = 1e-2, iterations: int = 200) -> tuple[float, 
     return float(10.0**res.x), iterations
 
 
-def solve_slsqp(H, y, lam, w0=None) -> np.ndarray:
+def solve_slsqp(H, y, lam, w0=None, mass=None) -> np.ndarray:
+    """``mass``: None, or (a, V) for the equality a . w = V (module doc)."""
     N = H.shape[1]
     HtH, Hty = H.T @ H, H.T @ y
     w0 = np.full(N, max(float(y.mean()), 1e-3)) if w0 is None else np.maximum(w0, 0.0)
+    cons = [] if mass is None else [{"type": "eq", "fun": lambda w: mass[0] @ w - mass[1], "jac": lambda w: mass[0]}]
     res = minimize(lambda w: objective(H, y, lam, w), w0, jac=lambda w: 2 * (HtH @ w - Hty) + 2 * lam * w,
-                   method="SLSQP", bounds=[(0.0, None)] * N, options={"ftol": 1e-15, "maxiter": 2000})
+                   method="SLSQP", bounds=[(0.0, None)] * N, constraints=cons, options={"ftol": 1e-15, "maxiter": 2000})
     return np.maximum(res.x, 0.0)
 
 
-def solve_nnls(H, y, lam) -> np.ndarray:
+def solve_nnls(H, y, lam, mass=None) -> np.ndarray:
     N = H.shape[1]
     A = np.vstack([H, np.sqrt(lam) * np.eye(N)])
     b = np.concatenate([y, np.zeros(N)])
+    if mass is not None:  # the equality as a heavy row (module doc)
+        mu = 1e4 * np.linalg.norm(H) / np.linalg.norm(mass[0])
+        A = np.vstack([A, mu * mass[0][None, :]])
+        b = np.concatenate([b, [mu * mass[1]]])
     return nnls(A, b, maxiter=50 * N)[0]
 
 
-def solve_cvxpy(H, y, lam) -> np.ndarray:
+def solve_cvxpy(H, y, lam, mass=None) -> np.ndarray:
     import cvxpy as cp
 
     w = cp.Variable(H.shape[1])
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(H @ w - y) + lam * cp.sum_squares(w)), [w >= 0])
+    cons = [w >= 0] + ([] if mass is None else [mass[0] @ w == mass[1]])
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(H @ w - y) + lam * cp.sum_squares(w)), cons)
     prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
     return np.maximum(np.asarray(w.value), 0.0)
 
@@ -119,11 +133,11 @@ class Agreement:
             raise FitMismatch(f"RBF fit: weights differ by {worst:.3g} of the largest weight (> {WEIGHT_ATOL_FRACTION})")
 
 
-def cross_check(H, y, lam, w_slsqp) -> tuple[Agreement, dict]:
+def cross_check(H, y, lam, w_slsqp, mass=None) -> tuple[Agreement, dict]:
     t0 = time.perf_counter()
-    w_cvx = solve_cvxpy(H, y, lam)
+    w_cvx = solve_cvxpy(H, y, lam, mass)
     t1 = time.perf_counter()
-    w_nn = solve_nnls(H, y, lam)
+    w_nn = solve_nnls(H, y, lam, mass)
     t2 = time.perf_counter()
     scale = max(float(np.abs(w_nn).max()), 1e-300)
     ag = Agreement(objective(H, y, lam, w_slsqp), objective(H, y, lam, w_cvx), objective(H, y, lam, w_nn),
@@ -173,11 +187,23 @@ def sample_targets(target, spacing: float, band: float, max_samples: int = 2500)
     return x[::stride], y[::stride]
 
 
+def gaussian_volumes(radii: np.ndarray, dim: int) -> np.ndarray:
+    """a_i = (sqrt(pi) h_i)^d: the integral of exp(-r^2 / h_i^2) over R^d (m^d)."""
+    return (np.sqrt(np.pi) * radii) ** dim
+
+
 def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fit_radii: bool = True,
-            radius_bounds: tuple[float, float] = (0.5, 3.0), max_samples: int = 2500) -> RBFFit:
+            radius_bounds: tuple[float, float] = (0.5, 3.0), max_samples: int = 2500,
+            conserve_mass: bool = False) -> RBFFit:
     """Fit the RBF density to ``target`` with centres at the skeletal particles (see module doc)."""
     centres = np.asarray(centres, float)
     N = len(centres)
+    d = centres.shape[1]
+    volume = None
+    if conserve_mass:
+        from .voxels import voxelise
+
+        volume = float(voxelise(target, spacing).mask.sum()) * spacing**d  # V: the target's lattice cells x dx^d
     timings = {}
     t0 = time.perf_counter()
     if N > 1:
@@ -195,7 +221,8 @@ def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fi
     ridge = np.linalg.solve(H.T @ H + lam * np.eye(N), H.T @ y)
     timings["gcv"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    w = solve_slsqp(H, y, lam, ridge)
+    mass = None if volume is None else (gaussian_volumes(h0, d), volume)
+    w = solve_slsqp(H, y, lam, ridge, mass)
     timings["slsqp"] = time.perf_counter() - t1
     radii = h0
     if fit_radii:
@@ -218,13 +245,26 @@ def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fi
 
         z0 = np.concatenate([w, np.log(h0)])
         bounds = [(0.0, None)] * N + list(zip(np.log(lo_h), np.log(hi_h)))
-        res = minimize(J, z0, jac=dJ, method="SLSQP", bounds=bounds, options={"ftol": 1e-12, "maxiter": 500})
-        if res.fun < J(z0):
+        cons = []
+        if volume is not None:  # sum_i w_i pi^(d/2) exp(d log h_i) = V
+            def g(z):
+                return gaussian_volumes(np.exp(z[N:]), d) @ z[:N] - volume
+
+            def dg(z):
+                a = gaussian_volumes(np.exp(z[N:]), d)
+                return np.concatenate([a, d * z[:N] * a])
+
+            cons = [{"type": "eq", "fun": g, "jac": dg}]
+        res = minimize(J, z0, jac=dJ, method="SLSQP", bounds=bounds, constraints=cons,
+                       options={"ftol": 1e-12, "maxiter": 500})
+        feasible = volume is None or abs(g(res.x)) <= 1e-6 * volume
+        if res.fun < J(z0) and feasible:
             radii = np.exp(res.x[N:])
         H = design_matrix(x, centres, radii)
-        w = solve_slsqp(H, y, lam, res.x[:N])  # the convex problem at the fitted radii
+        mass = None if volume is None else (gaussian_volumes(radii, d), volume)
+        w = solve_slsqp(H, y, lam, res.x[:N], mass)  # the convex problem at the fitted radii
         timings["joint_slsqp"] = time.perf_counter() - t2
-    agreement, t = cross_check(H, y, lam, w)
+    agreement, t = cross_check(H, y, lam, w, mass)
     timings.update(t)
     agreement.check()
     return RBFFit(centres, radii, w * rest_density, lam, iters, agreement, timings, len(x),

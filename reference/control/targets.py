@@ -117,6 +117,10 @@ class Hand(Target):
         segs.append((thumb_base, thumb_tip, 0.095 * s))
         self.segments = segs
 
+    def fingers(self) -> list:
+        """(start, end, radius) of the five fingers: four, then the thumb."""
+        return self.segments[2:]
+
     def signed_distance(self, x):
         x = np.asarray(x, float)
         return np.min([capsule_distance(x, a, b, r) for a, b, r in self.segments], axis=0)

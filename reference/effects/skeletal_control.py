@@ -11,8 +11,30 @@ equations.md §3.1) and w^ = W / W(0) = (1 - r^2/h_c^2)^3 its dimensionless fall
 
 with u_i = v_i in the paper's plain form, or u_i = v~_i, the Shepard-filtered fluid velocity over the
 radius h_f = filter_factor x support (Thürey's detail-preserving form, A4 (a)): only the coarse
-velocity is steered. Time-step limit of the explicit velocity force: dt W_v max_i sum_c w^_ci <= 1.
+velocity is steered. Time-step limit of the explicit velocity force: dt W_v max_i sum_c s_c w^_ci <= 1.
 Control acts for start_time <= t < release_time (after it the fluid is left to the other effects).
+
+Weighting (``weighting``): "uniform" gives every skeletal particle the global W_a and W_v (s_c = 1, the
+form of Thürey et al. 2006); "fitted" is the paper's §4.1 ("the optimum weights ... are assigned to the
+SPH system"): each skeletal particle's forces are scaled by its fitted RBF weight relative to the rest
+density, s_c = W_c(t) / rho0, so a particle the fit gives zero weight pulls with nothing. W_c(t)
+interpolates between keyframes as the positions do (reference.control.motion).
+
+Confinement (an extension, not in the paper; off when ``confinement_weight`` W_s = 0): the keyframe's
+target itself, through its signed distance phi (m, < 0 inside), holds the fluid in the shape. A fluid
+particle outside the shape is pushed back along the distance's gradient,
+
+  a^s_i = W_s b(t) min(1, phi'_i / dx) (-grad phi_i / |grad phi_i|)      for phi'_i > 0, else 0,
+
+with phi' = phi + dx/2 (a particle stands for the cell of side dx around it, so its centre is held dx/2
+inside the surface, as the lattice that fills the target places it; the push reaches W_s one spacing
+farther out) and grad phi by central differences of step dx/4. The shape is the next keyframe's target.
+b(t) = 1 while a keyframe's shape is held (two successive keyframes with the same target, and after the
+last keyframe); b = 0 while the skeleton moves from one shape to another: the skeleton alone carries the
+fluid there (confining it to the next shape early flings the fluid ahead of the skeleton: measured on
+sphere_keyframe_2d, IoU 0.81 at the keyframe with b = s against 0.91 with b = 0). Under scripted paths
+each group carries its part of the target along its path (a point belongs to the group of its nearest
+skeletal particle), b = 1.
 """
 
 from __future__ import annotations
@@ -24,7 +46,7 @@ import numpy as np
 from scipy.spatial import cKDTree  # filtered velocity neighbours
 
 from ..control.motion import KeyframeMotion, PathMotion
-from ..control.pipeline import groups_of, skeletonise
+from ..control.pipeline import groups_of, skeletonise, volume_sampling
 from ..control.targets import make_target
 from ..params import EffectParamError, Param, non_negative, positive
 from .base import Effect
@@ -44,6 +66,9 @@ class SkeletalControl(Effect):
         "attraction_weight": Param("float", unit="m/s^2", doc="W_a", check=non_negative),
         "velocity_weight": Param("float", unit="1/s", doc="W_v", check=non_negative),
         "mode": Param("str", "plain", choices=("plain", "detail_preserving")),
+        "weighting": Param("str", "uniform", doc="s_c: uniform (1) or fitted (W_c / rho0, the paper)",
+                           choices=("uniform", "fitted")),
+        "confinement_weight": Param("float", 0.0, "m/s^2", "W_s of the model confinement (0: off)", check=non_negative),
         "easing": Param("str", "linear", doc="keyframe interpolation", choices=("linear", "smoothstep")),
         "filter_factor": Param("float", 2.0, doc="h_f / support radius for the filtered velocity", check=positive),
         "kappa": Param("float", 2.0, doc="h_c = kappa h_i", check=positive),
@@ -53,6 +78,12 @@ class SkeletalControl(Effect):
         "contour_spacing": Param("float", 0.0, "m", "d_c (0: no contour particles)", check=non_negative),
         "prune_length": Param("float", 0.0, "m", "leaf arcs shorter than this are pruned", check=non_negative),
         "fit_radii": Param("bool", True, doc="joint SLSQP fit of the RBF radii"),
+        "fit_mass": Param("str", "free", doc="free (the paper) or conserved: the fit keeps the target's mass, so the "
+                          "counts n_i sum to its lattice cells (reference.control.rbf)", choices=("free", "conserved")),
+        "placement": Param("str", "skeleton", doc="skeleton (the paper) or volume (Thürey et al. 2006's "
+                           "volume sampling, the baseline: reference.control.pipeline)", choices=("skeleton", "volume")),
+        "volume_spacing": Param("float", 0.0, "m", "lattice spacing of volume sampling (0: max_arc_spacing)",
+                                check=non_negative),
         "reeb_axis": Param("int", -1, doc="height axis of the Reeb graph (-1: the principal axis)",
                            check=lambda v: None if v >= -1 else "must be -1 or an axis index"),
         "start_time": Param("float", 0.0, "s", check=non_negative),
@@ -63,6 +94,10 @@ class SkeletalControl(Effect):
         super().__init__(params, sim)
         p = params
         self.W_a, self.W_v = p["attraction_weight"], p["velocity_weight"]
+        self.W_s = p["confinement_weight"]
+        self.spacing, self.support_radius = sim.spacing, sim.support_radius
+        self.fitted = p["weighting"] == "fitted"
+        self.rest_density = sim.rest_density
         self.detail_preserving = p["mode"] == "detail_preserving"
         self.filter_radius = p["filter_factor"] * sim.support_radius
         spacing = p["voxel_spacing"] or sim.spacing
@@ -86,26 +121,35 @@ class SkeletalControl(Effect):
             try:
                 args = (spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
                         p["contour_spacing"] or None, p["prune_length"], p["fit_radii"])
+                conserve = p["fit_mass"] == "conserved"
                 axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
-                key = json.dumps([k["target"], sim.dim, args, axis], sort_keys=True, default=str)
+                volume = p["placement"] == "volume"
+                lattice = p["volume_spacing"] or p["max_arc_spacing"]
+                key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
+                                 sort_keys=True, default=str)
                 self.fits_reused += key in _SKELETONS
                 if key not in _SKELETONS:
                     target = make_target(k["target"], sim.dim)
                     if target.dim != sim.dim:
                         raise ValueError(f"a {target.dim}D target in a {sim.dim}D case")
-                    _SKELETONS[key] = skeletonise(target, *args, axis=axis)
+                    if volume:
+                        _SKELETONS[key] = volume_sampling(target, spacing, sim.rest_density, lattice)
+                    else:
+                        _SKELETONS[key] = skeletonise(target, *args, axis=axis, conserve_mass=conserve)
                 self.skeletons.append(_SKELETONS[key])
             except KeyError as exc:
                 raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
             except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
                 raise EffectParamError(f"keyframes[{n}].target", k["target"], str(exc)) from None
         radii = [s.fit.control_radii(p["kappa"]) for s in self.skeletons]
+        weights = [s.fit.weights for s in self.skeletons]
         if p["paths"]:
             last = self.skeletons[-1]
             groups = groups_of(last.particles.position, last.grid)
-            self.motion = PathMotion(last.particles.position, radii[-1], groups, p["paths"])
+            self.motion = PathMotion(last.particles.position, radii[-1], groups, p["paths"], weights[-1])
         else:
-            self.motion = KeyframeMotion(times, [s.particles.position for s in self.skeletons], radii, p["easing"])
+            self.motion = KeyframeMotion(times, [s.particles.position for s in self.skeletons], radii, p["easing"],
+                                         weights)
         self.keyframe_times = times
         self.start_time, self.release_time = p["start_time"], p["release_time"]
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
@@ -117,17 +161,22 @@ class SkeletalControl(Effect):
         out = []
         for t, sk in zip(sorted(k["time"] for k in self.params["keyframes"]), self.skeletons):
             a = sk.fit.agreement
+            g = sk.graph
             out.append({
                 "time": t, "target": sk.target.name,
-                "reeb_nodes": len(sk.graph.nodes), "reeb_arcs": len(sk.graph.arcs), "reeb_loops": sk.graph.n_loops,
-                "reeb_maxima": sk.graph.count("maximum"), "reeb_minima": sk.graph.count("minimum"),
+                "reeb_nodes": len(g.nodes) if g else 0, "reeb_arcs": len(g.arcs) if g else 0,
+                "reeb_loops": g.n_loops if g else 0,
+                "reeb_maxima": g.count("maximum") if g else 0, "reeb_minima": g.count("minimum") if g else 0,
                 "skeletal_particles": int(sk.particles.n),
                 "skeletal_nodes_arcs_contours": [int(np.count_nonzero(sk.particles.origin == k)) for k in (0, 1, 2)],
+                "volume_samples": int(np.count_nonzero(sk.particles.origin == 3)),
                 "rbf_lambda": sk.fit.lam, "rbf_samples": sk.fit.n_samples,
                 "ridge_negative_weights": sk.fit.negative_ridge_weights,
                 "objective_rel_diff": a.objective_rel_diff,
                 "weight_diff_cvxpy": a.max_weight_diff_cvxpy, "weight_diff_nnls": a.max_weight_diff_nnls,
                 "fluid_particles_from_fit": float(sk.fit.particle_counts(fluid_mass).sum()),
+                "zero_weight_particles": int(np.count_nonzero(sk.fit.weights <= 1e-9 * sk.fit.weights.max())),
+                "target_lattice_cells": int(sk.grid.mask.sum()),
                 "control_radius_range": [float(sk.fit.control_radii(self.params["kappa"]).min()),
                                          float(sk.fit.control_radii(self.params["kappa"]).max())],
                 "seconds": sk.timings,  # of the fit when it was made (see fits_reused)
@@ -135,6 +184,11 @@ class SkeletalControl(Effect):
                 "skeletal_origin": sk.particles.origin.tolist(),
             })
         return {"keyframes": out, "control_particles": int(self.motion.n), "mode": self.params["mode"],
+                "weighting": self.params["weighting"], "confinement_weight": self.W_s,
+                "placement": self.params["placement"],
+                "setup_seconds_per_keyframe": [float(sum(v for k, v in sk.timings.items() if k in
+                                                         ("reeb_graph", "placement", "rbf_fit_total")))
+                                               for sk in self.skeletons],
                 "fits_reused": self.fits_reused,
                 "control_seconds": self.seconds}
 
@@ -154,6 +208,10 @@ class SkeletalControl(Effect):
 
             return design_matrix(np.asarray(x, float), centres, fit.radii) @ fit.weights
         return self.skeletons[0].fit.density(x)
+
+    def initial_fit(self):
+        """The RBF fit that describes the fluid at the start (see initial_density)."""
+        return self.skeletons[-1].fit if isinstance(self.motion, PathMotion) else self.skeletons[0].fit
 
     def initial_bounds(self):
         centres, _, radii = self.motion.state(self.start_time)
@@ -222,6 +280,60 @@ class SkeletalControl(Effect):
             out[n] = (w[:, None] * st.velocity[j]).sum(axis=0) / w.sum()
         return out
 
+    def scales(self, t: float) -> np.ndarray:
+        """s_c: 1 (uniform weighting) or W_c(t) / rho0 (fitted weighting, the paper)."""
+        if self.fitted:
+            return self.motion.weights_at(t) / self.rest_density
+        return np.ones(self.motion.n)
+
+    def _confinement_setup(self):
+        """The keyframes' targets and their specs (to tell a held shape from a change), once."""
+        if getattr(self, "_shape", None) is None:
+            frames = sorted(self.params["keyframes"], key=lambda k: k["time"])
+            self._shape = {"targets": [sk.target for sk in self.skeletons],
+                           "specs": [json.dumps(k["target"], sort_keys=True) for k in frames]}
+        return self._shape
+
+    def held_shape(self, x: np.ndarray, t: float):
+        """(target, points, b(t)): the shape the confinement holds at time t, the points x expressed in
+        that target's frame, and the blend b (module doc). Under paths a point belongs to the group of
+        its nearest skeletal particle and is moved back by that group's offset."""
+        shape = self._confinement_setup()
+        if isinstance(self.motion, PathMotion):
+            moved, _, _ = self.motion.state(t)
+            _, near = cKDTree(moved).query(x)
+            return shape["targets"][-1], x - (moved - self.motion.final)[near], 1.0
+        times = self.motion.times
+        if len(times) == 1 or t >= times[-1]:
+            return shape["targets"][-1], x, 1.0
+        k, _, _ = self.motion._segment(t)
+        held = shape["specs"][k] == shape["specs"][k + 1] or t <= times[0]
+        return shape["targets"][k + 1], x, 1.0 if held else 0.0
+
+    def confinement(self, x: np.ndarray, t: float) -> np.ndarray:
+        """a^s (m/s^2) at the points x (see the module doc); zero where W_s = 0."""
+        a = np.zeros_like(x)
+        if self.W_s <= 0 or not len(x):
+            return a
+        target, p, blend = self.held_shape(x, t)
+        if blend <= 0:
+            return a
+        # phi' = phi + dx/2: a particle's centre stays dx/2 inside, its cell (not its centre) meets the surface
+        phi = target.signed_distance(p) + 0.5 * self.spacing
+        out = np.flatnonzero(phi > 0)
+        if not len(out):
+            return a
+        eps = 0.25 * self.spacing
+        grad = np.empty((len(out), self.dim))
+        for k in range(self.dim):
+            step = np.zeros(self.dim)
+            step[k] = eps
+            grad[:, k] = (target.signed_distance(p[out] + step) - target.signed_distance(p[out] - step)) / (2 * eps)
+        norm = np.linalg.norm(grad, axis=1)
+        push = self.W_s * blend * np.minimum(1.0, phi[out] / self.spacing) / np.where(norm > 0, norm, np.inf)
+        a[out] = -push[:, None] * grad
+        return a
+
     def acceleration(self, ctx):
         t0 = time.thread_time()
         a = np.zeros_like(ctx.state.position)
@@ -234,17 +346,21 @@ class SkeletalControl(Effect):
             volume = st.mass[i] / ctx.density[i]
             coverage = np.bincount(c, weights=volume * w_hat, minlength=len(xc)) * self._poly6_peak(hc)
             alpha = 1.0 - np.minimum(1.0, coverage)
-            # a^a + a^v per pair: W_a alpha_c w^ (x_c - x_i)/|x_c - x_i| + W_v w^ (v_c - u_i)
-            attraction = self.W_a * alpha[c] * w_hat / np.maximum(dist, 1e-12 * hc[c])  # 0 pull at x_c
+            s = self.scales(st.time)[c]
+            # a^a + a^v per pair: W_a s_c alpha_c w^ (x_c - x_i)/|x_c - x_i| + W_v s_c w^ (v_c - u_i)
+            attraction = self.W_a * s * alpha[c] * w_hat / np.maximum(dist, 1e-12 * hc[c])  # 0 pull at x_c
             if self.detail_preserving:
                 touched, inverse = np.unique(i, return_inverse=True)
                 u = self.filtered_velocity(ctx, touched)[inverse]
             else:
                 u = st.velocity[i]
-            drag = self.W_v * w_hat
+            drag = self.W_v * s * w_hat
             for k in range(self.dim):
                 pair = attraction * d[k] + drag * (vc[c, k] - u[:, k])
                 a[:, k] = np.bincount(i, weights=pair, minlength=st.n)
+        if self.W_s > 0:
+            fluid = np.flatnonzero(st.fluid)
+            a[fluid] += self.confinement(st.position[fluid], st.time)
         self.seconds += time.thread_time() - t0
         return a
 
@@ -252,9 +368,11 @@ class SkeletalControl(Effect):
         if self.W_v <= 0 or not self.active(ctx.state.time):
             return {}
         t0 = time.thread_time()
-        *_, i, _, _, w_hat = self.control_pairs(ctx)
+        _, _, _, c, i, _, _, w_hat = self.control_pairs(ctx)
         limits = {}
         if len(i):
-            limits["control_velocity"] = 1.0 / (self.W_v * np.bincount(i, weights=w_hat).max())
+            drag = np.bincount(i, weights=self.scales(ctx.state.time)[c] * w_hat).max()
+            if drag > 0:
+                limits["control_velocity"] = 1.0 / (self.W_v * drag)
         self.seconds += time.thread_time() - t0
         return limits

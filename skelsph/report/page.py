@@ -24,6 +24,7 @@ import sys
 import time
 from pathlib import Path
 
+from skelsph.studies.claims import claims_table, side_by_side
 from skelsph.studies.executor import run_calls
 from skelsph.studies.throughput import measure_throughput
 from variants import variant_specs
@@ -341,6 +342,7 @@ def control_section(runs: list, out: Path) -> dict:
     return {"figures": figures, "agreement": rows}
 
 
+
 def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
                  sweeps: list[Path] | None = None, movies: bool = True) -> Path:
     """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json."""
@@ -426,6 +428,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "videos": [(_rel(p, out), c) for p, c in videos], "agreement": control["agreement"], "cheapest": cheapest,
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"],
+           "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],
@@ -464,10 +467,13 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
         measured = None
         if not cases:  # the whole suite: the fault-injection table too (coarse runs, about a minute)
+            from skelsph.studies.claims import run_claims
             from skelsph.studies.faults import run_faults
 
             print("report: injecting faults (skelsph faults)", file=sys.stderr)
             run_faults(runs_dir / "faults", jobs=jobs)
+            print("report: the paper's claims (skelsph/studies/claims.py)", file=sys.stderr)
+            run_claims(tier, runs_dir / "claims", jobs=jobs)
     if perf and not from_results:
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
         measured = measure_throughput()

@@ -179,8 +179,38 @@ def _frame_bounds(frame: Frame, frames: list[Frame], dim: int, common):
     return centre - size / 2, centre + size / 2
 
 
+def target_overlay(run: Path, case: dict):
+    """(time from which the last keyframe's shape is the target, [(mesh, style)]) for ``draw``'s extra:
+    the run's target.vtp (FrameTracker) as a red silhouette, in 3D a translucent surface, in 2D its voxel
+    centres just behind the fluid; (inf, None) when the run has no target."""
+    import json
+
+    import pyvista as pv
+
+    path = Path(run) / "target.vtp"
+    control = next((e for e in case["effects"] if e["type"] == "skeletal_control"), None)
+    if control is None or not path.exists():
+        return float("inf"), None
+    frames = sorted(control["keyframes"], key=lambda k: k["time"])
+    last = json.dumps(frames[-1]["target"], sort_keys=True)
+    since = float(frames[-1]["time"])
+    for k in reversed(frames):
+        if json.dumps(k["target"], sort_keys=True) != last:
+            break
+        since = float(k["time"])
+    if control.get("paths"):  # the groups reach their place when the last path ends
+        since = max([float(p["end"]) for p in control["paths"]] + [float(frames[-1]["time"])])
+    mesh = pv.read(str(path))
+    if case["case"]["dimension"] == 2:
+        pts = np.asarray(mesh.points, float).copy()
+        pts[:, 2] = -1e-3
+        return since, [(pv.PolyData(pts), {"color": "#f4a3a3", "point_size": 5, "render_points_as_spheres": False})]
+    return since, [(mesh, {"color": "#d62728", "opacity": 0.18, "smooth_shading": True})]
+
+
 def strip(run: Path, times: list[float], out: Path, title: str, surface: bool = False, view=(1.0, -1.6, 0.9)) -> Path:
-    """A row of frames of ``run`` at ``times`` (nearest saved frames), one PNG."""
+    """A row of frames of ``run`` at ``times`` (nearest saved frames), one PNG; from the time the last
+    keyframe's shape is the target, its silhouette (red) overlays the fluid."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -192,11 +222,14 @@ def strip(run: Path, times: list[float], out: Path, title: str, surface: bool = 
     bounds = _bounds(case, frames)
     h = case["sph"]["spacing"] * case["sph"]["support_factor"]
     vmax = max(float(np.linalg.norm(fr.velocity[fr.fluid], axis=1).max(initial=0)) for fr in frames) or 1e-9
+    since, overlay = target_overlay(run, case)
     fig, axes = plt.subplots(1, len(frames), figsize=(3.3 * len(frames), 3.0))
     for ax, fr in zip(np.atleast_1d(axes), frames):
         surf = colour_surface(fr, h, case["sph"]["spacing"]) if surface and dim == 3 else None
-        ax.imshow(draw(fr, dim, _frame_bounds(fr, frames, dim, bounds), f"t = {fr.time:.2f} s", FRAME_PX, surf, view,
-                       vmax, scalar_bar=False))
+        held = overlay is not None and fr.time >= since - 1e-9
+        label = f"t = {fr.time:.2f} s" + (" (red: target)" if held else "")
+        ax.imshow(draw(fr, dim, _frame_bounds(fr, frames, dim, bounds), label, FRAME_PX, surf, view,
+                       vmax, scalar_bar=False, extra=overlay if held else None))
         ax.set_axis_off()
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0, 0.9, 1))
@@ -241,6 +274,12 @@ PAPER_FIGURES = [
     ("hand_liquid_3d", "paper_fig3b_hand_floor", "Fig. 3b: the liquid hand released onto the floor", "release", True, (1.0, -1.6, 0.9)),
     ("letters_path_2d", "paper_fig4_letters", "Fig. 4: path-specified smoke writing the letters SPH",
      [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
+    ("hand_smoke_3d_paper", "paper_fig2_hand_smoke_published", "Fig. 2 by the method as published (hand_smoke_3d_paper)",
+     "keyframes", False, HAND_VIEW),
+    ("hand_liquid_3d_paper", "paper_fig3a_hand_liquid_published",
+     "Fig. 3a by the method as published (hand_liquid_3d_paper)", "keyframes", True, HAND_VIEW),
+    ("letters_path_2d_paper", "paper_fig4_letters_published", "Fig. 4 by the method as published (letters_path_2d_paper)",
+     [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
     ("sphere_keyframe_2d", "sphere_keyframe_2d_strip", "sphere keyframe (2D): a block driven into a disk",
      [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
     ("sphere_keyframe_3d", "sphere_keyframe_3d_strip", "sphere keyframe (3D): a cube driven into a sphere",
@@ -269,6 +308,6 @@ def control_renders(runs_dir: Path, out: Path, movies: bool = True) -> list[tupl
         else:
             times = [w * end for w in when]
         made.append((strip(run, times, out / f"{stem}.png", caption, surface, view), caption))
-        if movies and when != "release":
+        if movies and when != "release" and not name.endswith("_paper"):
             made.append((movie(run, out / f"{stem}.mp4", name, surface, view), caption + " (movie)"))
     return made

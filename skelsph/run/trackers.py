@@ -22,7 +22,7 @@ import threading
 import time as wallclock
 from pathlib import Path
 
-from skelsph.output import write_frame, write_pvd
+from skelsph.output import write_frame, write_pvd, write_skeleton_frame, write_target
 
 EPS = 1e-12  # relative slack of an interval's due time, so a step that lands on it counts
 
@@ -106,11 +106,21 @@ class ObserveTracker(Tracker):
 
 
 class FrameTracker(Tracker):
+    """Fluid frames (series.pvd); with a skeletal control also its skeletal particles (skeleton.pvd) and
+    the last keyframe's target (target.vtp), so that a figure can be rebuilt in ParaView."""
+
     def __init__(self, out: Path, t0: float, every: float, t_end: float):
         self.out, self.interval, self.series = out, Interval(t0, every, t_end), []
 
+    @staticmethod
+    def _control(sim):
+        return next((e for e in sim.effects if e.name == "skeletal_control"), None)
+
     def start(self, sim):
         (self.out / "frames").mkdir(exist_ok=True)
+        control = self._control(sim)
+        if control is not None and not (self.out / "target.vtp").exists():
+            write_target(self.out / "target.vtp", control.skeletons[-1].target, sim.spacing / 2)
 
     def handle(self, sim, final=False):
         if self.interval.due(sim.state.time):
@@ -118,6 +128,11 @@ class FrameTracker(Tracker):
             write_frame(self.out / "frames" / name, sim.state)
             self.series.append((sim.state.time, f"frames/{name}"))
             write_pvd(self.out / "series.pvd", self.series)
+            control = self._control(sim)
+            if control is not None:
+                sk = name.replace("frame_", "skeleton_")
+                write_skeleton_frame(self.out / "frames" / sk, control, sim.state.time)
+                write_pvd(self.out / "skeleton.pvd", [(t, f.replace("frame_", "skeleton_")) for t, f in self.series])
 
     def state_dict(self):
         return {"next": self.interval.next, "series": self.series}

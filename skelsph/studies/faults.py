@@ -52,11 +52,15 @@ FAULTS = (
     Fault("gravity_10pc_weak_dam_break", "gravity 10 % too weak in the dam break's simulation (the data's time "
           "scale uses 9.81 m/s^2)", "dam_break_2d", {"effects.gravity.acceleration": [0.0, -8.829]},
           ("front_speed_rel_error", "front_mean_abs_dz", "front_max_abs_dz", "front_shift")),
-    Fault("no_control_attraction", "the control's attraction force left out (W_a = 0)", "sphere_keyframe_2d",
-          {"effects.skeletal_control.attraction_weight": 0.0}, ("iou", "chamfer_over_dx", "inside_fraction")),
+    Fault("no_confinement", "the control's confinement left out (W_s = 0): the skeleton's forces alone",
+          "sphere_keyframe_2d", {"effects.skeletal_control.confinement_weight": 0.0}, ("iou", "inside_fraction")),
 )
 
 BLIND_SPOTS = (  # run and reported like the others; expected to pass their gates (findings)
+    Fault("no_control_attraction", "the control's attraction force left out (W_a = 0)", "sphere_keyframe_2d",
+          {"effects.skeletal_control.attraction_weight": 0.0},
+          why_not="with the confinement holding the disk, the velocity force carries the block and the "
+          "attraction adds nothing the gates see (IoU 0.960 without it, 0.972 with it)"),
     Fault("eos_10pc_stiff_hydrostatic", "equation of state 10 % too stiff (hydrostatic column)",
           "hydrostatic_column_2d", {"fluid.eos.stiffness": 539.55},
           why_not="at rest p = rho0 g (H - y) whatever the stiffness: it only sets how much the column "

@@ -27,6 +27,15 @@ class ShapeMatch(Validator):
       iou                 voxel intersection over union with the target
       chamfer_over_dx     symmetric Chamfer distance (fluid particles vs target voxel centres) / dx
       inside_fraction     fraction of fluid particles with signed distance <= dx/2
+      surface_chamfer_over_dx  symmetric Chamfer distance between the surfaces, the boundary voxels of the
+                          fluid's image and of the target's (mask & ~erosion) / dx: how plausible the
+                          surface is (the paper's claim for contours), reported
+      part_iou_min        the worst IoU of the target's parts, each within its own region: a hand's five
+                          fingers (each finger's capsule dilated by 1 dx), or the connected parts of any
+                          other target with more than one (a text's letters: each part's voxels dilated by
+                          1 dx); every part's IoU is listed in validator_info.parts (absent: one part)
+      iou_later           iou at ``later`` seconds after the metric time (smoke: the shape holds while it
+                          is held; absent when later = 0)
       mass_change         |M(t) - M(0)| / M(0) over the fluid (exactly 0: particles keep their mass)
       control_share       the control effect's own wall time (its force and its time-step limit, the
                           step profile's skeletal_control) / the wall time of the steps, over the run:
@@ -40,8 +49,10 @@ class ShapeMatch(Validator):
     parameters = {
         "metric_time": Param("float", -1.0, "s", "when the shape metrics are taken (<0: last keyframe time)"),
         "compare_uncontrolled": Param("bool", True, doc="also run the case without control and report its IoU"),
+        "later": Param("float", 0.0, "s", "iou_later is taken this long after the metric time (0: not taken)"),
     }
-    metrics = ("iou", "chamfer_over_dx", "inside_fraction", "mass_change", "control_share", "iou_uncontrolled",
+    metrics = ("iou", "part_iou_min", "iou_later", "chamfer_over_dx", "surface_chamfer_over_dx", "inside_fraction",
+               "mass_change", "control_share", "iou_uncontrolled",
                "wall_crossings", "wall_penetrations")
 
     def __init__(self, params, case):
@@ -75,11 +86,32 @@ class ShapeMatch(Validator):
         grid = voxelise_inside(target.inside, lo, hi, spacing, self.case.dim)
         fluid = colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
         inside_pts = grid.centres()[grid.mask.ravel()]
+        parts = [iou(fluid & region, grid.mask & region) for region in self._part_regions(target, grid, spacing)]
+        from scipy import ndimage
+
+        centres = grid.centres()
+        surfaces = [centres[(m & ~ndimage.binary_erosion(m)).ravel()] for m in (fluid, grid.mask)]
         return {
-            "iou": iou(fluid, grid.mask),
+            "iou": iou(fluid, grid.mask), "parts": parts,
+            "surface_chamfer_over_dx": chamfer(*surfaces) / spacing if all(len(x) for x in surfaces) else math.inf,
             "chamfer_over_dx": chamfer(pts, inside_pts) / spacing,
             "inside_fraction": float(np.mean(target.signed_distance(pts) <= 0.5 * spacing)),
         }
+
+    @staticmethod
+    def _part_regions(target, grid, spacing):
+        """Boolean voxel regions of the target's parts (see part_iou_min): fingers, or connected parts."""
+        from scipy import ndimage
+
+        centres = grid.centres()
+        if hasattr(target, "fingers"):
+            from reference.control.targets import capsule_distance
+
+            return [(capsule_distance(centres, a, b, r) <= spacing).reshape(grid.mask.shape) for a, b, r in target.fingers()]
+        labels, n = ndimage.label(grid.mask)
+        if n < 2:
+            return []
+        return [ndimage.binary_dilation(labels == k) for k in range(1, n + 1)]  # one voxel = 1 dx
 
     def observe(self, sim):
         f = sim.state.fluid
@@ -97,6 +129,16 @@ class ShapeMatch(Validator):
         at = min(history, key=lambda h: abs(h["t"] - t_m))
         control = self._control(sim)
         out = {k: at[k] for k in ("iou", "chamfer_over_dx", "inside_fraction")}
+        out["surface_chamfer_over_dx"] = at.get("surface_chamfer_over_dx", math.nan)
+        if at.get("parts"):  # targets of one part report none (a gate on it then fails as missing)
+            out["part_iou_min"] = min(at["parts"])
+        self.extra["parts"] = at.get("parts", [])
+        if self.params["later"] > 0:
+            t_l = t_m + self.params["later"]
+            if history[-1]["t"] < t_l - 1e-9:
+                raise CaseError(self.case.file, "validation.later", self.params["later"],
+                                f"the run ends at {history[-1]['t']:.3g} s, before metric time + later = {t_l:.3g} s")
+            out["iou_later"] = min(history, key=lambda h: abs(h["t"] - t_l))["iou"]
         out["mass_change"] = abs(history[-1]["mass"] - self.mass0) / self.mass0
         step = sim.stats.step_seconds
         out["control_share"] = sim.stats.effect_seconds.get(control.name, 0.0) / step if step > 0 else math.nan

@@ -305,3 +305,82 @@ def test_paths_move_groups_and_end_on_the_target():
     np.testing.assert_allclose(m.state(2.0)[0], final)
     with pytest.raises(ValueError, match="last offset"):
         PathMotion(final, np.ones(2), np.array([0, 1]), [{"group": 0, "offsets": [[0, 1], [0, 1]], "start": 0, "end": 1}])
+
+
+def test_fitted_weighting_scales_each_skeletal_particle_by_its_weight():
+    """The paper's form: s_c = W_c / rho0, so a skeletal particle the fit gives zero weight pulls with
+    nothing, and the force is the uniform form's per-particle terms times s_c."""
+    x = uniform_block(half=0.1)
+    dx = 0.01
+    v = np.tile([0.2, 0.1], (len(x), 1))
+    ctx, info = make_context(x, v, mass=np.full(len(x), 1000 * dx**2), support=3 * dx, density_kernel="wendland_c2")
+    kf = [{"time": 0.0, "target": {"type": "sphere", "center": [0.0, 0.0], "radius": 0.06}}]
+    uniform = control_effect(info, kf, attraction_weight=3.0, velocity_weight=2.0, contour_spacing=0.03)
+    fitted = control_effect(info, kf, attraction_weight=3.0, velocity_weight=2.0, contour_spacing=0.03, weighting="fitted")
+    s = fitted.scales(0.0)
+    np.testing.assert_allclose(s, fitted.skeletons[0].fit.weights / 1000.0)
+    assert s.min() < 0.5 * s.max()  # the weights differ: the scaling is not a constant
+    _, _, _, c, i, d, dist, w = uniform.control_pairs(ctx)
+    a_f = fitted.acceleration(ctx)
+    a_u = uniform.acceleration(ctx)
+    assert not np.allclose(a_f, a_u)
+    # the uniform effect given the fitted scales reproduces the fitted force: every term times s_c
+    uniform.scales = lambda t: s
+    np.testing.assert_allclose(uniform.acceleration(ctx), a_f, rtol=1e-12, atol=1e-15)
+    limit_f = fitted.time_step_limits(ctx, {})["control_velocity"]
+    assert limit_f == pytest.approx(1.0 / (2.0 * np.bincount(i, weights=s[c] * w).max()))
+
+
+def test_confinement_pushes_outside_particles_back_and_leaves_inside_ones():
+    """a^s = W_s min(1, phi'/dx) along -grad phi for phi' = phi + dx/2 > 0, nothing inside, while a
+    keyframe's shape is held; none while the skeleton moves to another shape."""
+    dx = 0.01
+    R = 0.1
+    x = np.array([[0.0, 0.0], [R - 0.2 * dx, 0.0], [R + 0.5 * dx, 0.0], [0.0, -(R + 3 * dx)], [0.5, 0.5]])
+    ctx, info = make_context(x, mass=np.full(len(x), 1000 * dx**2), support=3 * dx)
+    info.spacing = dx
+    sphere = {"type": "sphere", "center": [0.0, 0.0], "radius": R}
+    eff = control_effect(info, [{"time": 0.0, "target": sphere}, {"time": 1.0, "target": sphere}],
+                         attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05)
+    a = eff.confinement(x, 0.5)
+    assert np.all(a[0] == 0)  # deep inside
+    np.testing.assert_allclose(a[1], [-40.0 * 0.3, 0.0], atol=1e-9)  # phi' = 0.3 dx: 0.3 of W_s, inwards
+    np.testing.assert_allclose(a[2], [-40.0, 0.0], atol=1e-9)  # phi' = dx: the full W_s
+    np.testing.assert_allclose(a[3], [0.0, 40.0], atol=1e-9)
+    np.testing.assert_allclose(a[4], 40.0 * -np.array([0.5, 0.5]) / np.hypot(0.5, 0.5), atol=1e-9)
+    box = {"type": "box", "lower": [-0.5, -0.5], "upper": [-0.3, -0.3]}
+    moving = control_effect(info, [{"time": 0.0, "target": box}, {"time": 1.0, "target": sphere}],
+                            attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05)
+    assert np.all(moving.confinement(x, 0.5) == 0)  # between two shapes: the skeleton alone moves the fluid
+    assert np.any(moving.confinement(x, 1.5) != 0)  # after the last keyframe: held
+    off = control_effect(info, [{"time": 0.0, "target": sphere}], attraction_weight=0.0, velocity_weight=0.0,
+                         contour_spacing=0.05)
+    assert np.all(off.acceleration(ctx) == 0)  # W_s = 0: no confinement
+
+
+def test_keyframe_weights_interpolate_and_padding_splits_them():
+    a = np.array([[0.0, 0.0], [1.0, 0.0]])
+    b = np.array([[0.0, 1.0]])  # one particle, repeated twice by the padding: each copy carries half
+    m = KeyframeMotion([0.0, 2.0], [a, b], [np.ones(2), np.ones(1)], weights=[np.array([2.0, 4.0]), np.array([6.0])])
+    np.testing.assert_allclose(m.weights[1], [3.0, 3.0])
+    np.testing.assert_allclose(np.sort(m.weights_at(1.0)), [2.5, 3.5])
+
+
+def test_every_hand_case_keeps_five_fingers_at_every_tier():
+    """The Reeb graph of each hand keyframe, built as the case builds it (its voxel spacing, pruning,
+    axis), at every tier, has five maxima: no two fingers fuse, no finger's leaf arc is pruned."""
+    from skelsph.case import load_case
+    from reference.control.targets import make_target
+
+    for name in ("hand_smoke_3d", "hand_liquid_3d"):
+        for tier in ("coarse", "fine"):
+            case = load_case(name, tier=tier)
+            p = case.effect("skeletal_control")
+            spacing = p["voxel_spacing"] or case["sph"]["spacing"]
+            for k in p["keyframes"]:
+                if k["target"]["type"] != "hand":
+                    continue
+                axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
+                graph = build_reeb_graph(voxelise(make_target(k["target"], 3), spacing), axis=axis,
+                                         prune_length=p["prune_length"])  # as reference.control.pipeline builds it
+                assert graph.count("maximum") == 5, (name, tier, graph.count("maximum"))

@@ -182,3 +182,28 @@ def test_validate_takes_a_variant(tmp_path):
     assert out.returncode == 0, out.stderr
     summary = json.loads((tmp_path / "validation.json").read_text())
     assert summary["variant"] == "numba" and summary["cases"]["free_fall"]["variant"] == "numba"
+
+
+def test_fluid_from_the_fitted_counts_places_their_sum():
+    """count = "fit": the fluid is sum_i n_i lattice cells (n_i = W_i (sqrt(pi) h_i)^d / m), where the
+    fitted density is highest; the threshold form places another number. With the mass-conserving fit
+    (letters_path_2d) the sum is the target's lattice count V / dx^d (within 3 %, the issue's bound; exact
+    to the solver's tolerance), the paper's free fit places 3-15 % more."""
+    import numpy as np
+
+    from skelsph.build import build
+
+    case = load_case("letters_path_2d")
+    assert case["fluid_from_control"]["count"] == "fit"
+    fit = build(case)
+    control = next(e for e in fit.effects if e.name == "skeletal_control")
+    m = case["fluid"]["rest_density"] * case["sph"]["spacing"] ** 2
+    assert int(fit.state.fluid.sum()) == int(round(control.initial_fit().particle_counts(m).sum()))
+    cells = int(control.skeletons[-1].grid.mask.sum())
+    assert abs(fit.state.fluid.sum() / cells - 1.0) <= 0.03
+    free = build(load_case("letters_path_2d", overrides={"effects.skeletal_control.fit_mass": "free"}))
+    assert 1.03 < free.state.fluid.sum() / cells < 1.15  # the free fit's Gaussian tails carry extra mass
+    threshold = build(load_case("letters_path_2d", overrides={"fluid_from_control.count": "threshold"}))
+    assert threshold.state.fluid.sum() != fit.state.fluid.sum()
+    rho = control.initial_density(fit.state.position[fit.state.fluid])
+    assert np.all(rho >= 0.3 * case["fluid"]["rest_density"])  # the cells of highest density, not a scatter

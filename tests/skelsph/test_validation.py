@@ -75,7 +75,8 @@ def test_dam_break_3d_front_speed(tmp_path):
 def test_sphere_keyframe(tmp_path, name):
     r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change"])
     m = r["metrics"]
-    assert m["iou"]["tolerance"]["min"] == 0.85 and m["control_share"]["tolerance"] is None
+    assert m["iou"]["tolerance"]["min"] == {"sphere_keyframe_2d": 0.92, "sphere_keyframe_3d": 0.85}[name]
+    assert m["chamfer_over_dx"]["tolerance"]["max"] == 1.0 and m["control_share"]["tolerance"] is None
     assert 0 < m["control_share"]["value"] < 1  # measured and reported; the cost claim is a benchmark
     assert m["iou_uncontrolled"]["tolerance"] is None  # reported, not a gate: the targets sit away from the fluid
 
@@ -83,6 +84,15 @@ def test_sphere_keyframe(tmp_path, name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["hand_smoke_3d", "hand_liquid_3d", "letters_path_2d"])
 def test_paper_figure_cases(tmp_path, name):
-    run_and_check(name, tmp_path, ["iou", "mass_change"], frames=True)
-    frames = sorted((tmp_path / name / "frames").glob("*.vtp"))  # headless run writes its frames
+    gated = {"hand_smoke_3d": ["iou", "iou_later", "part_iou_min"], "hand_liquid_3d": ["iou", "part_iou_min"],
+             "letters_path_2d": ["iou", "iou_later", "part_iou_min"]}[name]
+    run_and_check(name, tmp_path, gated + ["mass_change"], frames=True)
+    frames = sorted((tmp_path / name / "frames").glob("frame_*.vtp"))  # headless run writes its frames
     assert len(frames) >= 10 and (tmp_path / name / "series.pvd").exists()
+    import pyvista as pv  # and the skeletal particles beside them, with the target, for ParaView
+
+    skeleton = sorted((tmp_path / name / "frames").glob("skeleton_*.vtp"))
+    assert len(skeleton) == len(frames) and (tmp_path / name / "skeleton.pvd").exists()
+    sk = pv.read(str(skeleton[-1]))
+    assert sk.n_points > 5 and {"control_radius", "rbf_weight", "force_scale"} <= set(sk.point_data.keys())
+    assert pv.read(str(tmp_path / name / "target.vtp")).n_points > 100

@@ -5,6 +5,8 @@ a case file writes without code (the observable validator), a validator from out
 import math
 import textwrap
 
+import numpy as np
+
 import pytest
 
 from reference.params import CaseError
@@ -109,7 +111,8 @@ def test_a_validator_from_outside_the_package(tmp_path, monkeypatch):
 
 def test_shape_match_declares_its_uncontrolled_companion_and_the_runner_runs_it(tmp_path):
     case = load_case("sphere_keyframe_2d", overrides={"time.end": 0.2, "validation.metric_time": 0.1,
-                                                     "time.output_interval": 0.1})
+                                                     "time.output_interval": 0.1,
+                                                     "validation.compare_uncontrolled": True})
     from skelsph.build import build
     from skelsph.run import make_validator
     from skelsph.validators import CaseWithout
@@ -119,3 +122,43 @@ def test_shape_match_declares_its_uncontrolled_companion_and_the_runner_runs_it(
     r = run_case(case, tmp_path / "s", variant="numba", frames=False, progress=False)
     unc = r["validator_info"]["uncontrolled"]
     assert unc["time"] == pytest.approx(0.1) and len(unc["position"]) == r["n_fluid"]
+
+
+def _lattice_state(points, spacing, rest_density):
+    from reference.state import ParticleKind, ParticleState
+
+    n, dim = points.shape
+    st = ParticleState(points, np.zeros_like(points), np.full(n, rest_density * spacing**dim), np.full(n, ParticleKind.FLUID))
+    st.density[:] = rest_density
+    return st
+
+
+@pytest.mark.parametrize("name", ["hand_smoke_3d", "letters_path_2d"])
+def test_part_iou_sees_a_missing_finger_or_letter_that_the_global_iou_forgives(name):
+    """Fluid on the lattice inside the target scores IoU ~1 and every part ~1; take one part away (the
+    thumb, or the letter S) and part_iou_min falls below its gate while the global IoU stays high."""
+    from reference.control.targets import capsule_distance, make_target
+    from reference.smoothing_kernels import make_kernel
+    from skelsph.build import lattice
+    from skelsph.run import make_validator
+
+    case = load_case(name, tier="coarse")
+    dx, dim = case["sph"]["spacing"], case.dim
+    validator = make_validator(case)
+    target = validator._target(None)
+    lo, hi = target.bounds()
+    pts = lattice(lo - dx, hi + dx, dx)
+    pts = pts[target.inside(pts)]
+    kernel = make_kernel(case["sph"]["density_kernel"], case["sph"]["support_factor"] * dx, dim)
+    full = validator.shape_metrics(_lattice_state(pts, dx, 1.0), dx, kernel)
+    gate = case["validation"]["tolerances"]["part_iou_min"]["min"]
+    assert full["iou"] >= 0.9 and min(full["parts"]) >= 0.85 > gate
+    if name == "hand_smoke_3d":
+        a, b, r = target.fingers()[-1]  # the thumb
+        keep = capsule_distance(pts, a, b, r) > 0.0
+        keep |= target.signed_distance(pts) < -r  # the palm under the thumb's base stays
+    else:
+        keep = pts[:, 0] > lo[0] + 0.3 * (hi[0] - lo[0])  # the S (the leftmost letter) taken away
+    cut = validator.shape_metrics(_lattice_state(pts[keep], dx, 1.0), dx, kernel)
+    assert min(cut["parts"]) < gate
+    assert cut["iou"] > 0.6  # a global IoU that still looks acceptable

@@ -226,7 +226,10 @@ WHOLE_CASE_TESTED = [  # the cases tests/skelsph runs whole with the compiled va
     "taylor_green_2d", "taylor_green_plain_2d"]
 
 
-@pytest.mark.parametrize("name", WHOLE_CASE_TESTED)
+PAPER_CONFIGURATIONS = ["sphere_keyframe_2d_paper", "hand_liquid_3d_paper"]  # fitted weighting, Müller's SPH
+
+
+@pytest.mark.parametrize("name", WHOLE_CASE_TESTED + PAPER_CONFIGURATIONS)
 def test_short_runs_of_the_whole_case_tests_match_the_reference(name):
     """Ten steps of each case that the validation tests run whole with numba (effects it lacks run the
     reference's code there and here) agree with the reference: one step to rtol 1e-10, ten to 1e-8."""
@@ -271,4 +274,7 @@ def test_labels_say_which_code_ran_each_effect():
     detail = build(load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.mode": "detail_preserving"}),
                    "numba")
     assert detail.implementations["skeletal_control"].startswith("numba (pair search) + reference")
-    assert build(load_case("sphere_keyframe_2d"), "numba").implementations["skeletal_control"] == "numba"
+    assert build(load_case("sphere_keyframe_2d"), "numba").implementations["skeletal_control"] == \
+        "numba (coverage, attraction, velocity force) + reference (confinement)"
+    plain = load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.confinement_weight": 0.0})
+    assert build(plain, "numba").implementations["skeletal_control"] == "numba"

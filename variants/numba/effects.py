@@ -400,17 +400,17 @@ def _control_grid(x, rows, hc):
 
 
 @njit_parallel
-def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, velocity_weight, threads):
+def _control_force(xc, vc, hc, peak, scale, rows, x, v, mass, rho, attraction_weight, velocity_weight, threads):
     """reference SkeletalControl.acceleration (plain mode) and its control-velocity limit in two passes
     over the (skeletal c, fluid i) pairs with |x_c - x_i| < h_c:
     coverage_c = W(0, h_c) sum_i V_i w^_ci, alpha_c = 1 - min(1, coverage_c); then
-    a_i += W_a alpha_c w^ (x_c - x_i) / max(|x_c - x_i|, 1e-12 h_c) + W_v w^ (v_c - v_i), with
+    a_i += s_c [W_a alpha_c w^ (x_c - x_i) / max(|x_c - x_i|, 1e-12 h_c) + W_v w^ (v_c - v_i)], with
     w^ = (1 - |x_c - x_i|^2 / h_c^2)^3. Each c visits only the cells of the fluid grid (``_control_grid``)
     that its support's bounding box touches, not every fluid particle. The coverage runs in parallel over
     c; the forces over contiguous shares of c with equal pair counts, one per thread, each adding into its own copy of
     the accelerations, summed at the end (the same terms as the reference, summed in another order).
-    ``threads``: numba's thread count. Returns (a, max_i sum_c w^_ci) (the latter for
-    dt <= 1 / (W_v max_i sum_c w^))."""
+    ``threads``: numba's thread count; ``scale``: s_c (``SkeletalControl.scales``). Returns
+    (a, max_i sum_c s_c w^_ci) (the latter for dt <= 1 / (W_v max_i sum_c s_c w^))."""
     nc, d, n = xc.shape[0], x.shape[1], x.shape[0]
     lower, cell, dims = _control_grid(x, rows, hc)
     start, order = _cell_sort(x, rows, lower, cell, dims)
@@ -446,6 +446,7 @@ def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, v
         for c in range(bounds[th], bounds[th + 1]):
             h2 = hc[c] * hc[c]
             alpha = 1.0 - min(1.0, coverage[c] * peak[c])
+            sc = scale[c]
             for b in range(_cell_box(xc[c], hc[c], lower, cell, dims, lo_cell, span)):
                 idx = _box_cell(b, lo_cell, span, dims)
                 for k in range(start[idx], start[idx + 1]):
@@ -456,7 +457,7 @@ def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, v
                         s += t * t
                     if s < h2:
                         q = 1.0 - s / h2
-                        w = q * q * q
+                        w = q * q * q * sc
                         pull = attraction_weight * alpha * w / max(np.sqrt(s), 1e-12 * hc[c])
                         drag = velocity_weight * w
                         for m in range(d):
@@ -473,7 +474,8 @@ def _control_force(xc, vc, hc, peak, rows, x, v, mass, rho, attraction_weight, v
 class SkeletalControlNumba(SkeletalControl):
     """The control force compiled: in plain mode, the coverage, the forces and the control-velocity limit
     (``_control_force``, searching a cell grid of the fluid: each skeletal particle visits the cells its
-    support touches); the pair search of the detail-preserving mode (every skeletal-fluid distance, as the
+    support touches), with either weighting; the confinement (the targets' signed distances, numpy) runs the
+    reference's code; the pair search of the detail-preserving mode (every skeletal-fluid distance, as the
     reference computes them). The detail-preserving mode's filtered velocity (scipy's cKDTree) and its forces
     run the reference's code on the compiled pairs."""
 
@@ -481,8 +483,8 @@ class SkeletalControlNumba(SkeletalControl):
         """Compile (or load from the cache) the control loops before the run, so that the compilation is
         not counted in the control overhead the validator measures."""
         one = np.zeros((1, dim))
-        _control_force(one, one, np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1), 0.0, 0.0,
-                       numba.get_num_threads())
+        _control_force(one, one, np.ones(1), np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1),
+                       0.0, 0.0, numba.get_num_threads())
         self.pairs_within(one, np.ones(1), one)
 
     @staticmethod
@@ -501,8 +503,12 @@ class SkeletalControlNumba(SkeletalControl):
         hc = np.ascontiguousarray(hc, dtype=np.float64)
         rows = np.flatnonzero(st.fluid)
         result = _control_force(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(vc, dtype=np.float64),
-                                hc, self._poly6_peak(hc), rows, st.position, st.velocity, st.mass,
+                                hc, self._poly6_peak(hc), np.ascontiguousarray(self.scales(st.time), dtype=np.float64),
+                                rows, st.position, st.velocity, st.mass,
                                 ctx.density, float(self.W_a), float(self.W_v), numba.get_num_threads())
+        if self.W_s > 0:
+            a = result[0]
+            a[rows] += self.confinement(st.position[rows], st.time)
         self._force_cache = (ctx, result)
         self.seconds += time.thread_time() - t0
         return result
@@ -511,6 +517,8 @@ class SkeletalControlNumba(SkeletalControl):
     def implementation(self) -> str:
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
+        if self.W_s > 0:  # the target's signed distance is the target's own numpy code (analytic or a voxel grid)
+            return "numba (coverage, attraction, velocity force) + reference (confinement)"
         return "numba"
 
     def acceleration(self, ctx):

@@ -256,6 +256,34 @@ def cmd_throughput(args) -> int:
     return 0
 
 
+# optional dependencies: the module a command imported, the extra of pyproject.toml that brings it, and why
+EXTRAS = {
+    "numba": ("numba", "the compiled variants (--variant numba...)"),
+    "llvmlite": ("numba", "the compiled variants (--variant numba...)"),
+    "pyvista": ("viz", "frames (.vtp), mesh targets and renders; or run with --no-frames"),
+    "vtk": ("viz", "frames (.vtp), mesh targets and renders; or run with --no-frames"),
+    "imageio": ("viz", "the report's movies"),
+    "imageio_ffmpeg": ("viz", "the report's movies"),
+    "matplotlib": ("viz", "figures, and the letters target (its font outlines)"),
+    "jinja2": ("report", "the report page"),
+    "pde": ("eulerian", "the py-pde grid solutions (eulerian cases, convergence studies)"),
+    "cvxpy": ("crosscheck", "the cvxpy cross-check of every RBF fit (control cases)"),
+    "clarabel": ("crosscheck", "the cvxpy cross-check of every RBF fit (control cases)"),
+    "dask": ("dask", "the dask executor (--executor dask://...)"),
+    "distributed": ("dask", "the dask executor (--executor dask://...)"),
+}
+
+
+def missing_extra(module: str) -> str | None:
+    """One line naming the extra to install for a missing optional module, or None (not an optional one)."""
+    top = module.split(".")[0]
+    if top not in EXTRAS:
+        return None
+    extra, what = EXTRAS[top]
+    package = {"pde": "py-pde", "imageio_ffmpeg": "imageio-ffmpeg"}.get(top, top)
+    return f"{package} is not installed; it is needed for {what}: pip install 'skelsph[{extra}]' (or skelsph[all])"
+
+
 def main(argv: list[str] | None = None) -> int:
     from skelsph import __version__
 
@@ -350,6 +378,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except ModuleNotFoundError as exc:
+        line = missing_extra(exc.name or "")
+        if line is None:
+            raise
+        print(f"error: {line}", file=sys.stderr)
+        return 2
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@ import os
 from variants import get_variant
 
 from skelsph.output import git_commit, library_versions, working_tree
+from skelsph.validators.glossary import SCHEMA_VERSION
 
 
 NEAR_MISS = 0.1  # a verdict within 10 % of its gate is marked as a near miss
@@ -61,12 +62,21 @@ def evaluate_metrics(case, values: dict[str, float]) -> tuple[dict, bool]:
                 ok = value >= tol["min"]
             passed = passed and ok
         metrics[name] = {"value": value, "tolerance": tol, "passed": None if ok is None else bool(ok),
-                         "margin": margin(value, tol)}
+                         "margin": margin(value, tol), **_described(name, tol)}
     for name in tolerances:
         if name not in values:
-            metrics[name] = {"value": None, "tolerance": tolerances[name], "passed": False, "margin": None}
+            metrics[name] = {"value": None, "tolerance": tolerances[name], "passed": False, "margin": None,
+                             **_described(name, tolerances[name])}
             passed = False
     return metrics, passed
+
+
+def _described(name: str, tol: dict | None) -> dict:
+    """unit, meaning (skelsph.validators.glossary) and the gate in words, for metrics.json."""
+    from skelsph.validators.glossary import describe, gate_text  # noqa: PLC0415 (beside SCHEMA_VERSION above)
+
+    unit, meaning = describe(name) or ("(the case's)", "an observable the case defines ([[validation.measures]])")
+    return {"unit": unit, "meaning": meaning, "gate": gate_text(tol)}
 
 
 def profile(stats) -> dict:
@@ -91,6 +101,7 @@ def run_record(case, sim, validator, metrics: dict, passed: bool, clock, setup: 
     fluid_mass = float(sim.state.mass[sim.state.fluid].mean())
     info = {e.name: i for e in sim.effects if (i := e.info(fluid_mass)) is not None}
     return {
+        "schema_version": SCHEMA_VERSION,
         "case": case.name,
         "case_hash": case.hash,
         "tier": case.tier,

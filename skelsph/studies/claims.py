@@ -7,11 +7,16 @@ the runs below, each a control case with overrides:
 
   volume:<case>        the baseline the paper argues against, control particles sampled through the
                        target's volume (Thürey et al. 2006; reference.control.pipeline.volume_sampling)
-                       at the lattice spacing of the case's arcs, everything else the same
+                       at the lattice spacing of the case's arcs, with uniform gains (it has no fit),
+                       everything else the same
   no_contours          hand_liquid_3d without contour particles (the paper: contours give the liquid a
                        plausible surface)
   count:<L>            sphere_keyframe_2d with arc and contour spacing L (fewer or more skeletal
                        particles: the paper's resolution-for-cost trade)
+  uniform:<case>       the best configuration (the paper's weighting: each skeletal particle's forces
+                       scaled by its fitted weight) with uniform gains instead
+  mean_pressure        hydrostatic_column_2d with Müller's mean-pressure force (the published form)
+                       in place of Monaghan's symmetric one
 
 Verdict rules (thresholds from the paper's wording and the issue's targets, never from a run):
   * control costs little: holds when the control's share of the step is <= 0.2 in every figure case
@@ -24,7 +29,12 @@ Verdict rules (thresholds from the paper's wording and the issue's targets, neve
   * count trades resolution for cost: holds when IoU and control time both increase with the number
     of skeletal particles, partly when only one of them does;
   * the published method forms the shapes: holds when every *_paper case reaches the IoU gate of its
-    best configuration, partly when some do.
+    best configuration, partly when some do;
+  * the fit's weights help the control: holds when the fitted weighting's IoU is at least the uniform
+    one's in every case, partly in some;
+  * Müller's mean-pressure force is a correct pressure gradient: does not hold when the hydrostatic
+    column's bottom pressure is off by more than the case's own gate (it is 2 rho0 g H for a force of
+    half the gradient), holds when it passes that gate.
 """
 
 from __future__ import annotations
@@ -37,16 +47,22 @@ from pathlib import Path
 from .executor import run_calls, worker_count
 
 FIGURE_CASES = ("sphere_keyframe_2d", "sphere_keyframe_3d", "hand_smoke_3d", "hand_liquid_3d", "letters_path_2d")
+WEIGHTING_CASES = FIGURE_CASES
 COUNT_SPACINGS = (0.06, 0.03, 0.015)  # m; 0.03 is sphere_keyframe_2d's own
 CONTROL = "effects.skeletal_control"
 
 
 def claim_runs() -> list[tuple[str, str, dict]]:
     """(label, case, overrides) of the runs the claims need beyond the report's cases."""
-    runs = [(f"volume-{c}", c, {f"{CONTROL}.placement": "volume"}) for c in FIGURE_CASES]
+    # the baseline has no fit: its particles pull with the uniform gains (Thürey et al. 2006)
+    runs = [(f"volume-{c}", c, {f"{CONTROL}.placement": "volume", f"{CONTROL}.weighting": "uniform"})
+            for c in FIGURE_CASES]
     runs.append(("no_contours-hand_liquid_3d", "hand_liquid_3d", {f"{CONTROL}.contour_spacing": 0.0}))
     runs += [(f"count_{L:g}-sphere_keyframe_2d", "sphere_keyframe_2d",
               {f"{CONTROL}.max_arc_spacing": L, f"{CONTROL}.contour_spacing": L}) for L in COUNT_SPACINGS if L != 0.03]
+    runs += [(f"uniform-{c}", c, {f"{CONTROL}.weighting": "uniform"}) for c in WEIGHTING_CASES]
+    runs.append(("mean_pressure-hydrostatic_column_2d", "hydrostatic_column_2d",
+                 {"effects.pressure_monaghan1992.type": "pressure_mueller2003"}))
     return runs
 
 
@@ -74,11 +90,16 @@ def run_claims(tier: str, out: Path, jobs: int | None = None) -> None:
     order = sorted(runs, key=lambda r: -load_case(r[1], tier=tier).dim)  # 3D first
 
     def done(k, r):
-        print(f"  claims: {order[k][0]}: iou {r['metrics']['iou']['value']:.3f} ({r['wall_seconds']:.1f} s)",
+        key = "iou" if "iou" in r["metrics"] else next(iter(r["metrics"]))
+        print(f"  claims: {order[k][0]}: {key} {r['metrics'][key]['value']:.3g} ({r['wall_seconds']:.1f} s)",
               file=sys.stderr)
 
     run_calls(_run_one, [(label, name, tier, ov, str(out), threads) for label, name, ov in order], jobs=jobs,
               on_done=done)
+
+
+def _one(r: dict, key: str):
+    return (r["metrics"].get(key) or {}).get("value")
 
 
 def _metrics(path: Path) -> dict | None:
@@ -189,4 +210,28 @@ def claims_table(runs_dir: Path, claims_dir: Path) -> list[dict]:
                      "measured": "; ".join(f"{b['case']}: IoU {_fmt(p['iou'])} published vs {_fmt(b['iou'])} best "
                                            f"(gate {_fmt(b['iou_gate'], '.2f')})" for b, p in papers),
                      "verdict": verdict, "rule": "every published-method IoU at its case's gate holds"})
+    # 6. the fit's weights help the control
+    fw = [(figures(u), figures(f)) for c in WEIGHTING_CASES
+          if (f := _metrics(runs_dir / c)) and (u := _metrics(claims_dir / f"uniform-{c}"))]
+    if fw:
+        better = [f["iou"] >= u["iou"] for u, f in fw]
+        verdict = "holds" if all(better) else "partly" if any(better) else "does not hold"
+        rows.append({"claim": "assigning the fit's weights to the skeletal particles (§4.1) helps the control",
+                     "measured": "; ".join(f"{u['case']}: IoU {_fmt(f['iou'])} fitted vs {_fmt(u['iou'])} uniform"
+                                           for u, f in fw),
+                     "verdict": verdict, "rule": "fitted IoU >= uniform IoU in every case holds"})
+    # 7. Müller's mean-pressure force
+    sym, mean = _metrics(runs_dir / "hydrostatic_column_2d"), _metrics(claims_dir / "mean_pressure-hydrostatic_column_2d")
+    if sym and mean:
+        tol = (mean["metrics"].get("bottom_pressure_error") or {}).get("tolerance") or {}
+        e_mean, e_sym = _one(mean, "bottom_pressure_error"), _one(sym, "bottom_pressure_error")
+        ok = e_mean is not None and tol.get("max") is not None and e_mean <= tol["max"]
+        rows.append({"claim": "Müller's mean-pressure force (p_i + p_j) / (2 rho_i rho_j) (the paper's SPH) gives the "
+                              "pressure gradient",
+                     "measured": f"hydrostatic_column_2d bottom pressure error {_fmt(e_mean, '.3g')} with it against "
+                                 f"{_fmt(e_sym, '.3g')} with Monaghan's symmetric form (gate {_fmt(tol.get('max'), '.3g')}); "
+                                 f"pressure L1 {_fmt(_one(mean, 'pressure_l1'), '.3g')} against "
+                                 f"{_fmt(_one(sym, 'pressure_l1'), '.3g')}",
+                     "verdict": "holds" if ok else "does not hold",
+                     "rule": "the column's bottom pressure within the case's gate holds"})
     return rows

@@ -60,7 +60,7 @@ BLIND_SPOTS = (  # run and reported like the others; expected to pass their gate
     Fault("no_control_attraction", "the control's attraction force left out (W_a = 0)", "sphere_keyframe_2d",
           {"effects.skeletal_control.attraction_weight": 0.0},
           why_not="with the confinement holding the disk, the velocity force carries the block and the "
-          "attraction adds nothing the gates see (IoU 0.960 without it, 0.972 with it)"),
+          "attraction adds nothing the gates see (IoU 0.958 without it, 0.968 with it)"),
     Fault("eos_10pc_stiff_hydrostatic", "equation of state 10 % too stiff (hydrostatic column)",
           "hydrostatic_column_2d", {"fluid.eos.stiffness": 539.55},
           why_not="at rest p = rho0 g (H - y) whatever the stiffness: it only sets how much the column "

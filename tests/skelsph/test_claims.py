@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from skelsph.studies.claims import COUNT_SPACINGS, FIGURE_CASES, claims_table, side_by_side
+from skelsph.studies.claims import COUNT_SPACINGS, FIGURE_CASES, WEIGHTING_CASES, claims_table, side_by_side
 
 
 def _run(path, case, iou, share, particles, setup=1.0, surface=1.0, gate=0.9, placement="skeleton"):
@@ -31,6 +31,14 @@ def _suite(tmp_path, skeleton_wins: bool):
         if L != 0.03:
             rising = (0.80 + 0.05 * n) if skeleton_wins else (0.99 - 0.05 * n)
             _run(claims / f"count_{L:g}-sphere_keyframe_2d", "sphere_keyframe_2d", rising, 0.05 * (n + 1), 10 * (n + 1))
+    for c in WEIGHTING_CASES:  # the cases themselves run the fitted weighting (0.95 / 0.80 above)
+        _run(claims / f"uniform-{c}", c, 0.90 if skeleton_wins else 0.99, 0.1, 30)
+    for path, err in ((runs / "hydrostatic_column_2d", 0.001), (claims / "mean_pressure-hydrostatic_column_2d",
+                                                                 0.01 if skeleton_wins else 1.0)):
+        path.mkdir(parents=True)
+        (path / "metrics.json").write_text(json.dumps({"case": "hydrostatic_column_2d", "metrics": {
+            "bottom_pressure_error": {"value": err, "tolerance": {"min": None, "max": 0.02}},
+            "pressure_l1": {"value": err / 2, "tolerance": {"min": None, "max": 0.01}}}}))
     return runs, claims
 
 
@@ -38,17 +46,21 @@ def _suite(tmp_path, skeleton_wins: bool):
 def test_every_claim_can_hold_and_can_fail(tmp_path, skeleton_wins):
     runs, claims = _suite(tmp_path, skeleton_wins)
     rows = {r["claim"].split(" (")[0]: r["verdict"] for r in claims_table(runs, claims)}
-    assert len(rows) == 5, rows
+    assert len(rows) == 7, rows
     if skeleton_wins:
         assert rows["control costs little"] == "holds"
         assert rows["skeletal particles need fewer resources than control particles sampled through the volume"] == "holds"
         assert rows["contour particles give the liquid a plausible surface"] == "holds"
         assert rows["the published method"] == "holds"
+        assert rows["assigning the fit's weights to the skeletal particles"] == "holds"
+        assert rows["Müller's mean-pressure force"] == "holds"
     else:
         assert rows["control costs little"] == "does not hold"  # share 0.6 > 0.5
         assert rows["skeletal particles need fewer resources than control particles sampled through the volume"] == "does not hold"
         assert rows["contour particles give the liquid a plausible surface"] == "does not hold"
         assert rows["the published method"] == "does not hold"
+        assert rows["assigning the fit's weights to the skeletal particles"] == "does not hold"
+        assert rows["Müller's mean-pressure force"] == "does not hold"  # bottom pressure 100 % off
     assert len(side_by_side(runs, claims)) == len(FIGURE_CASES)
 
 
@@ -58,4 +70,4 @@ def test_missing_runs_leave_a_claim_out_rather_than_judge_it(tmp_path):
 
     shutil.rmtree(claims / "no_contours-hand_liquid_3d")
     rows = [r["claim"] for r in claims_table(runs, claims)]
-    assert not any("contour" in r for r in rows) and len(rows) == 4
+    assert not any("contour" in r for r in rows) and len(rows) == 6

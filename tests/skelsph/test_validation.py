@@ -75,7 +75,7 @@ def test_dam_break_3d_front_speed(tmp_path):
 def test_sphere_keyframe(tmp_path, name):
     r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change"])
     m = r["metrics"]
-    assert m["iou"]["tolerance"]["min"] == {"sphere_keyframe_2d": 0.92, "sphere_keyframe_3d": 0.85}[name]
+    assert m["iou"]["tolerance"]["min"] == 0.92
     assert m["chamfer_over_dx"]["tolerance"]["max"] == 1.0 and m["control_share"]["tolerance"] is None
     assert 0 < m["control_share"]["value"] < 1  # measured and reported; the cost claim is a benchmark
     assert m["iou_uncontrolled"]["tolerance"] is None  # reported, not a gate: the targets sit away from the fluid

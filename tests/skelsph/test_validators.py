@@ -162,3 +162,15 @@ def test_part_iou_sees_a_missing_finger_or_letter_that_the_global_iou_forgives(n
     cut = validator.shape_metrics(_lattice_state(pts[keep], dx, 1.0), dx, kernel)
     assert min(cut["parts"]) < gate
     assert cut["iou"] > 0.6  # a global IoU that still looks acceptable
+
+
+def test_every_metric_of_every_validator_has_a_unit_and_a_meaning():
+    """metrics.json describes each metric (unit, meaning, the gate in words) from the glossary: no
+    validator may report a metric the glossary does not know."""
+    from skelsph.validators.glossary import describe, gate_text
+
+    missing = [(v.name, m) for v in VALIDATORS.values() for m in v.metrics if describe(m) is None]
+    assert not missing, missing
+    assert gate_text(None) == "reported, not gated"
+    assert gate_text({"min": 0.9, "max": None, "invariant": False}) == ">= 0.9"
+    assert gate_text({"min": None, "max": 0.0, "invariant": True}).startswith("<= 0 (an invariant")

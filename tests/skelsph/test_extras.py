@@ -1,0 +1,50 @@
+"""The core install (numpy, scipy, tomli-w, tqdm) runs the reference; every optional library is an
+extra, and a command that needs a missing one says so in one line, naming the extra, and exits 2. The
+missing libraries are simulated by an import blocker in a subprocess (CI also installs the bare wheel in
+a fresh environment, .ci/run)."""
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+BLOCKER = textwrap.dedent('''
+    import sys, importlib.abc
+    OPTIONAL = {"numba", "llvmlite", "pyvista", "vtk", "imageio", "imageio_ffmpeg", "matplotlib", "jinja2", "pde",
+                "cvxpy", "clarabel", "dask", "distributed"}
+    class Block(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in OPTIONAL:
+                raise ModuleNotFoundError(f"No module named {name!r} (blocked)", name=name)
+    sys.meta_path.insert(0, Block())
+    from skelsph.cli import main
+    sys.exit(main(sys.argv[1:]))
+''')
+
+
+def core_only(tmp_path, *args):
+    return subprocess.run([sys.executable, "-c", BLOCKER, *args], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path)
+
+
+def test_the_core_lists_the_cases_and_runs_a_case_with_the_reference(tmp_path):
+    r = core_only(tmp_path, "cases")
+    assert r.returncode == 0 and "free_fall" in r.stdout and "hand_smoke_3d_paper" in r.stdout
+    r = core_only(tmp_path, "run", "free_fall", "--no-frames", "--out", str(tmp_path / "ff"))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "ff" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("args,extra", [
+    (["run", "free_fall", "--out", "ff"], "viz"),  # frames need pyvista
+    (["run", "free_fall", "--no-frames", "--variant", "numba", "--out", "ff2"], "numba"),
+    (["run", "sphere_keyframe_2d", "--no-frames", "--out", "sk"], "crosscheck"),
+    (["run", "diffusion_2d", "--no-frames", "--out", "d"], "eulerian"),
+])
+def test_a_missing_extra_is_one_line_naming_it(tmp_path, args, extra):
+    r = core_only(tmp_path, *args)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith(("validating", "  "))]
+    assert len(lines) == 1 and f"skelsph[{extra}]" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr

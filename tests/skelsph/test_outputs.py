@@ -45,8 +45,11 @@ def test_run_directory_contents(tmp_path):
     assert set(saved["profile"]["effect_seconds"]) == {"gravity"}
     for name in ("matplotlib", "pyvista", "vtk", "py-pde", "cvxpy"):
         assert name in saved["versions"], name
-    for m in saved["metrics"].values():
-        assert set(m) == {"value", "tolerance", "passed", "margin"}
+    assert saved["schema_version"] == 2
+    for name, m in saved["metrics"].items():  # each metric describes itself (skelsph.validators.glossary)
+        assert set(m) == {"value", "tolerance", "passed", "margin", "unit", "meaning", "gate"}
+        assert m["unit"] and m["meaning"] and m["gate"], name
+    assert saved["metrics"]["position_rel_error"]["unit"] == "1"
     resolved = tomllib.loads((tmp_path / "case.toml").read_text())
     assert resolved["time"]["end"] == 0.2
     state = np.load(tmp_path / "state.npz")

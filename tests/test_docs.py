@@ -1,0 +1,24 @@
+"""Every docstring reference to equations.md resolves inside the repository (docs/equations.md): each
+section sign §N or §N.M names a heading of it, each AN a row of its table of open ambiguities."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_equations_reference_resolves():
+    text = (ROOT / "docs" / "equations.md").read_text()
+    sections = set(re.findall(r"^#{2,3} (\d+(?:\.\d+)?)[. ]", text, flags=re.M))
+    rows = set(re.findall(r"^\| (A\d+) \|", text, flags=re.M))
+    assert {"0", "5", "6.4", "7.3"} <= sections and {"A1", "A5"} <= rows
+    missing = []
+    for path in [*ROOT.glob("reference/**/*.py"), *ROOT.glob("variants/**/*.py"), *ROOT.glob("skelsph/**/*.py")]:
+        for ref in re.findall(r"equations\.md((?:[ ,;(]*(?:§\d+(?:\.\d+)?|A\d+))+)", path.read_text()):
+            for sec in re.findall(r"§(\d+(?:\.\d+)?)", ref):
+                if sec not in sections:
+                    missing.append((path.name, f"§{sec}"))
+            for row in re.findall(r"A\d+", ref):
+                if row not in rows:
+                    missing.append((path.name, row))
+    assert not missing, missing

@@ -98,7 +98,8 @@ def write_target(path: Path, target, spacing: float) -> None:
     grid = voxelise(target, spacing, pad=2)
     if target.dim == 3:
         image = pv.ImageData(dimensions=grid.mask.shape, spacing=(spacing,) * 3, origin=tuple(grid.origin + 0.5 * spacing))
-        image.point_data["signed_distance"] = target.signed_distance(grid.centres())
+        # VTK orders image points x fastest; the grid's centres run z fastest (C order of an ij mesh)
+        image.point_data["signed_distance"] = target.signed_distance(grid.centres()).reshape(grid.mask.shape).ravel(order="F")
         mesh = image.contour([0.0], scalars="signed_distance")
     else:
         mesh = pv.PolyData(points3(grid.occupied()))

@@ -101,3 +101,21 @@ def test_profile_counts_each_effects_time_step_limit(monkeypatch):
         sim.step(1.0)
     assert sim.stats.effect_seconds[pressure.name] >= 0.06
     assert sim.stats.step_seconds >= sum(sim.stats.effect_seconds.values())
+
+
+def test_target_surface_lies_on_the_target(tmp_path):
+    """target.vtp (3D: the zero level of the signed distance, marching cubes) lies on the target's surface,
+    within the sampling spacing; in 2D it is the target's voxel centres."""
+    import pyvista as pv
+
+    from reference.control.targets import make_target
+    from skelsph.output import write_target
+
+    for spec, dim in (({"type": "hand", "center": [0.0, 0.0, 0.3], "scale": 0.15}, 3),
+                      ({"type": "sphere", "center": [0.1, 0.0], "radius": 0.05}, 2)):
+        target = make_target(spec, dim)
+        write_target(tmp_path / "t.vtp", target, 0.004)
+        pts = np.asarray(pv.read(str(tmp_path / "t.vtp")).points)[:, :dim]
+        d = target.signed_distance(pts)
+        assert len(pts) > 100
+        assert (np.abs(d).max() <= 0.004) if dim == 3 else (d.max() <= 0.0)

@@ -35,7 +35,8 @@ CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at 
 # the report runs float64 code held to the reference at rtol 1e-10; numba_fastmath and numba_float32 are
 # labelled variants with looser contracts, compared in the sweeps but not used for the report's verdicts
 REPORT_VARIANTS = variant_specs(exact_only=True)  # the report's verdicts: variants exact to rounding
-REPO = Path(__file__).resolve().parents[2]  # the folder holding reference/ and skelsph/
+# Nothing here depends on where the package lives: saved sweeps and benchmark history are read from the
+# folder the report runs in (a clone's root under `make report`) or from the --sweeps / --benchmarks options.
 
 
 # ----------------------------------------------------------------------------------------- running
@@ -205,10 +206,11 @@ def regressions(current: dict, previous: dict | None) -> list[dict]:
 
 # -------------------------------------------------------------------------------------- performance
 
-def saved_peer_rows(root: Path = REPO / ".benchmarks") -> list[dict]:
+def saved_peer_rows(root: Path | None = None) -> list[dict]:
     """The SPlisHSPlasH comparison from the newest saved pytest-benchmark run that has one timed in motion
     (benchmarks/peers, ``--benchmark-autosave``): it needs the optional pysplishsplash, so the report
     shows the last measurement, with its commit and date, rather than running it."""
+    root = Path(".benchmarks") if root is None else Path(root)  # pytest-benchmark's folder, where the report runs
     files = sorted(root.glob("*/*.json"), key=lambda f: f.stat().st_mtime, reverse=True) if root.exists() else []
     for f in files:
         try:
@@ -440,7 +442,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
 
     teach = how_it_works(out)
     (out / "how_it_works.html").write_text(env.get_template("how_it_works.html.j2").render(
-        prov=prov, stages=[{**s, "figure": _rel(s["figure"], out), "module_link": _rel(REPO / s["module"], out)}
+        prov=prov, stages=[{**s, "figure": _rel(s["figure"], out), "module_link": _rel(_module_file(s["module"]), out)}
                            for s in teach]))
     summary["build_seconds"] = time.perf_counter() - t0
     write_json(out / "summary.json", summary)
@@ -488,5 +490,15 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
 
 
 def default_sweeps() -> list[Path]:
-    """The saved sweeps shipped with the repository (reports/sweeps/*), measured at the commit they record."""
-    return sorted(p.parent for p in (REPO / "reports" / "sweeps").glob("*/sweep.json"))
+    """The saved sweeps in reports/sweeps/* of the folder the report runs in (a clone's root: the sweeps the
+    repository ships, measured at the commit they record); none elsewhere (give --sweeps)."""
+    return sorted(p.parent for p in (Path("reports") / "sweeps").glob("*/sweep.json"))
+
+
+def _module_file(module: str) -> Path:
+    """The source file of a module named by its path in the repository (e.g. reference/neighbours.py),
+    wherever the package is installed."""
+    import importlib
+
+    name = module.removesuffix(".py").replace("/", ".")
+    return Path(importlib.import_module(name).__file__)

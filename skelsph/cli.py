@@ -284,6 +284,18 @@ def missing_extra(module: str) -> str | None:
     return f"{package} is not installed; it is needed for {what}: pip install 'skelsph[{extra}]' (or skelsph[all])"
 
 
+def _tiers() -> str:
+    """The tiers the built-in cases define, for the help."""
+    from skelsph.case import available_cases, read_toml
+
+    names = sorted({t for p in available_cases() for t in (read_toml(p).get("tiers") or {})})
+    return ", ".join(names) or "coarse"
+
+
+TIER_HELP = (f"one of {_tiers()} (the built-in cases' tiers; a case file may define others, and one without "
+             "[tiers] runs at any) (default: coarse)")
+
+
 def main(argv: list[str] | None = None) -> int:
     from skelsph import __version__
 
@@ -293,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("run", help="run one case and write its results directory")
     p.add_argument("case", nargs="?", help="case name (see `skelsph cases`) or path to a .toml file")
-    p.add_argument("--tier", default="coarse")
+    p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key (repeatable)")
     p.add_argument("--out", help="results directory (default runs/CASE-TIER)")
     p.add_argument("--variant", default="reference", choices=tuple(VARIANTS),
@@ -309,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("validate", help="run cases, print the metric table, exit 1 on any failure")
     p.add_argument("cases", nargs="*")
-    p.add_argument("--tier", default="coarse")
+    p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.add_argument("--out")
     p.add_argument("--no-frames", action="store_true")
@@ -320,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("show", help="the resolved case, its gates, particle count and an estimated cost")
     p.add_argument("case")
-    p.add_argument("--tier", default="coarse")
+    p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
     p.set_defaults(func=cmd_show)
 
@@ -334,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("sweep", help="accuracy against cost: cases x options x variants, table and Pareto plots")
     p.add_argument("cases", nargs="+")
-    p.add_argument("--tier", default="coarse", help="a tier or comma-separated tiers (coarse,fine)")
+    p.add_argument("--tier", default="coarse", help="a tier or comma-separated tiers: " + TIER_HELP)
     p.add_argument("--option", action="append", metavar="KEY=V1,V2", help="an override and its values (repeatable)")
     p.add_argument("--variants", default="reference", help="comma-separated: reference,numba,numba+fallback")
     p.add_argument("--executor", default="local", help="local (process pool) or dask://HOST:PORT")
@@ -350,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("report", help="run every case and write the HTML report (reports/latest/index.html)")
     p.add_argument("cases", nargs="*", help="cases to run (default: every case with a validation table)")
-    p.add_argument("--tier", default="coarse")
+    p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--out", default="reports/latest")
     p.add_argument("--from-results", help="rebuild figures from saved run directories, without simulating")
     p.add_argument("--convergence", action="store_true",

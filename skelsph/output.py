@@ -108,6 +108,29 @@ def write_target(path: Path, target, spacing: float) -> None:
     os.replace(tmp, path)
 
 
+def find_runs(folder: Path) -> dict[str, Path]:
+    """Run directories under ``folder`` by the case they ran (metrics.json's ``case``), whatever their
+    names (``skelsph run`` writes CASE-TIER, the report CASE): the folder itself if it is one run, else its
+    children; of two runs of one case, the newer."""
+    import json
+
+    folder = Path(folder)
+    candidates = [folder] if (folder / "metrics.json").exists() else sorted(p for p in folder.iterdir() if p.is_dir()) \
+        if folder.exists() else []
+    runs: dict[str, Path] = {}
+    for d in candidates:
+        f = d / "metrics.json"
+        if not f.exists():
+            continue
+        try:
+            case = json.loads(f.read_text())["case"]
+        except (ValueError, KeyError):
+            continue
+        if case not in runs or f.stat().st_mtime > (runs[case] / "metrics.json").stat().st_mtime:
+            runs[case] = d
+    return runs
+
+
 def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
     """ParaView series index: one DataSet per (time, relative file name)."""
     lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]

@@ -279,9 +279,11 @@ def _rel(path: Path, out: Path) -> str:
 def _load_runs(runs_dir: Path) -> list[tuple[Path, dict, dict]]:
     import tomllib
 
+    from skelsph.output import find_runs
+
     out = []
-    for d in sorted(Path(runs_dir).iterdir()) if Path(runs_dir).exists() else []:
-        if (d / "metrics.json").exists() and (d / "case.toml").exists():
+    for d in sorted(find_runs(runs_dir).values()):  # one run folder, or a folder of runs named anyhow
+        if (d / "case.toml").exists():
             out.append((d, json.loads((d / "metrics.json").read_text()), tomllib.loads((d / "case.toml").read_text())))
     return out
 

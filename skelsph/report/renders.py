@@ -293,9 +293,12 @@ def control_renders(runs_dir: Path, out: Path, movies: bool = True) -> list[tupl
     made = []
     if not render_available():
         return made
+    from skelsph.output import find_runs
+
+    runs = find_runs(runs_dir)
     for name, stem, caption, when, surface, view in PAPER_FIGURES:
-        run = Path(runs_dir) / name
-        if not (run / "metrics.json").exists() or not series(run):
+        run = runs.get(name)
+        if run is None or not series(run):
             continue
         case = _case(run)
         end = float(case["time"]["end"])

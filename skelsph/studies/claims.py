@@ -103,8 +103,15 @@ def _one(r: dict, key: str):
 
 
 def _metrics(path: Path) -> dict | None:
+    """metrics.json of the run at ``path``, or of the run of case ``path.name`` in ``path.parent`` whatever
+    its folder's name (skelsph.output.find_runs)."""
     f = path / "metrics.json"
-    return json.loads(f.read_text()) if f.exists() else None
+    if f.exists():
+        return json.loads(f.read_text())
+    from skelsph.output import find_runs
+
+    run = find_runs(path.parent).get(path.name)
+    return json.loads((run / "metrics.json").read_text()) if run else None
 
 
 def figures(m: dict) -> dict:

@@ -120,3 +120,19 @@ def test_a_run_that_passed_only_by_the_reference_is_flagged():
     cur["cases"]["c"]["first_attempt"] = {"variant": "numba", "passed": False}
     flags = regressions(cur, _summary(1.0))
     assert [f["severity"] for f in flags] == ["fail"] and "only when rerun with the reference" in flags[0]["change"]
+
+
+def test_from_results_takes_one_run_folder_named_anyhow_and_hides_empty_sections(tmp_path):
+    """`report --from-results` on the folder `skelsph run` writes (CASE-TIER): the page has that run, and
+    sections with nothing to show (stability, control, the paper's figures) are left out."""
+    from skelsph.report.page import run_report
+
+    run = tmp_path / "free_fall-coarse"
+    run_case(load_case("free_fall", tier="coarse"), run, progress=False, frames=False)
+    assert run_report("coarse", tmp_path / "page", from_results=run, perf=False, movies=False) == 0
+    html = (tmp_path / "page" / "index.html").read_text()
+    summary = json.loads((tmp_path / "page" / "summary.json").read_text())
+    assert list(summary["cases"]) == ["free_fall"]
+    for hidden in ('id="stability"', 'id="control"', 'id="paper"', 'id="validation"'):
+        assert hidden not in html, hidden
+    assert 'id="summary"' in html

@@ -42,8 +42,14 @@ class SimulationError(RuntimeError):
 
     def __init__(self, step: int, time: float, quantity: str, particle: int, value: float, reason: str):
         self.step, self.time, self.quantity, self.particle, self.value = step, time, quantity, particle, value
+        self.reason = reason
         who = f"particle {particle}" if particle >= 0 else "the run"
         super().__init__(f"step {step}, t = {time:.6g} s: {quantity} of {who} = {value:.6g}: {reason}")
+
+    def __reduce__(self):
+        """Picklable with its fields, so a run that fails in a worker process reaches the caller as itself
+        (not as a broken process pool)."""
+        return (SimulationError, (self.step, self.time, self.quantity, self.particle, self.value, self.reason))
 
     def as_dict(self) -> dict:
         return {"step": self.step, "time": self.time, "quantity": self.quantity, "particle": self.particle,

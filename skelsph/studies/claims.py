@@ -90,12 +90,15 @@ def run_claims(tier: str, out: Path, jobs: int | None = None) -> None:
     order = sorted(runs, key=lambda r: -load_case(r[1], tier=tier).dim)  # 3D first
 
     def done(k, r):
+        if isinstance(r, BaseException):  # the claim that needs this run is left out of the table
+            print(f"  claims: {order[k][0]}: failed ({r})", file=sys.stderr)
+            return
         key = "iou" if "iou" in r["metrics"] else next(iter(r["metrics"]))
         print(f"  claims: {order[k][0]}: {key} {r['metrics'][key]['value']:.3g} ({r['wall_seconds']:.1f} s)",
               file=sys.stderr)
 
     run_calls(_run_one, [(label, name, tier, ov, str(out), threads) for label, name, ov in order], jobs=jobs,
-              on_done=done)
+              on_done=done, catch=True)
 
 
 def _one(r: dict, key: str):

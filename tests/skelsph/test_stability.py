@@ -103,3 +103,23 @@ def test_collapsing_time_step_is_caught(tmp_path):
     assert exc.value.quantity == "time step" and "governed by" in str(exc.value)
     assert exc.value.step == 1
     assert (tmp_path / "run" / "failure.json").exists()
+
+
+def test_a_run_that_fails_in_a_worker_reaches_the_caller_as_itself():
+    """SimulationError survives pickling (a process pool sends it back), so a failing run in the report,
+    the claims or a sweep is reported as that run's failure, not as a broken pool."""
+    import pickle
+
+    from skelsph.studies.executor import run_calls
+
+    err = SimulationError(12, 0.5, "density", 3, 14.4, "reached 12 rho0")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is SimulationError and str(back) == str(err) and back.as_dict() == err.as_dict()
+    with pytest.raises(SimulationError, match="density of particle 3"):
+        run_calls(_raise_simulation_error, [(1,), (2,)], jobs=2)
+
+
+def _raise_simulation_error(k):
+    if k == 2:
+        raise SimulationError(12, 0.5, "density", 3, 14.4, "reached 12 rho0")
+    return k

@@ -45,6 +45,13 @@ FRAME_UNITS = ("points m", "velocity m/s", "density kg/m^3", "pressure Pa", "sca
                "kind (see kind_meaning)", "mass kg", "id (particle index, the same in every frame)")
 
 
+def save_mesh(mesh, path: Path) -> None:
+    """Write a pyvista mesh atomically (a temporary file, then a rename): a failing run leaves no half file."""
+    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
+    mesh.save(str(tmp))
+    os.replace(tmp, path)
+
+
 def write_frame(path: Path, state) -> None:
     """One frame as VTK PolyData (.vtp) with point data velocity, density, pressure, scalar, kind, mass
     and id (the particle's index, constant over the run), and field data that describe them: ``time`` (s),
@@ -64,9 +71,7 @@ def write_frame(path: Path, state) -> None:
     cloud.field_data["time"] = np.array([state.time], dtype=np.float64)
     cloud.field_data["units"] = list(FRAME_UNITS)
     cloud.field_data["kind_meaning"] = [f"{k.value} {k.name}" for k in ParticleKind]
-    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
-    cloud.save(str(tmp))
-    os.replace(tmp, path)
+    save_mesh(cloud, path)
 
 
 def write_skeleton_frame(path: Path, control, t: float) -> None:
@@ -83,9 +88,7 @@ def write_skeleton_frame(path: Path, control, t: float) -> None:
     cloud.point_data["force_scale"] = np.asarray(control.scales(t), float)
     cloud.field_data["time"] = np.array([t], dtype=np.float64)
     cloud.field_data["units"] = ["points m", "velocity m/s", "control_radius m", "rbf_weight kg/m^3", "force_scale 1"]
-    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
-    cloud.save(str(tmp))
-    os.replace(tmp, path)
+    save_mesh(cloud, path)
 
 
 def write_target(path: Path, target, spacing: float) -> None:
@@ -103,9 +106,7 @@ def write_target(path: Path, target, spacing: float) -> None:
         mesh = image.contour([0.0], scalars="signed_distance")
     else:
         mesh = pv.PolyData(points3(grid.occupied()))
-    tmp = Path(path).with_name(f".tmp_{Path(path).name}")
-    mesh.save(str(tmp))
-    os.replace(tmp, path)
+    save_mesh(mesh, path)
 
 
 def find_runs(folder: Path) -> dict[str, Path]:

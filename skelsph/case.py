@@ -441,6 +441,8 @@ CONVERGENCE_SCHEMA = {
     "length": Param("float", unit="m", doc="the length N = length / spacing is measured in", check=positive),
     "metrics": Param("strs", doc="validator error metrics whose observed order is reported"),
     "tolerances": Param("table", {}, doc="{<metric>_order = {min = p}}"),
+    "series": Param("strs", [], doc="observed quantities compared between successive resolutions (self-convergence)"),
+    "series_axis": Param("str", "t", doc="the observation key the series are compared along"),
 }
 
 

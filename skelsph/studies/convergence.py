@@ -74,11 +74,48 @@ def run_convergence(name: str, out: str | Path, overrides: dict | None = None, j
         checks[key] = {"value": value, "tolerance": tol, "passed": bool(ok)}
     summary = {"case": base.name, "variant": variant, "length": conv["length"], "metrics": conv["metrics"], "sph": sph,
                "grid": grid, "orders": orders, "checks": checks,
+               "self_convergence": self_convergence(dirs, sizes, conv["series"], conv["series_axis"]),
                "passed": all(c["passed"] for c in checks.values())}
     write_json(out / "convergence.json", summary)
 
     summary["figure"] = str(convergence_figure(summary, out))
     return summary
+
+
+def self_convergence(dirs: list[Path], sizes: list[float], series: list[str], axis: str) -> dict:
+    """How far each observed series moves between successive resolutions: for runs k and k+1, the mean
+    |y_k+1(x) - y_k(x)| over the finer run's observations x within both runs' ranges (the coarser one
+    linearly interpolated). A solution that converges at order p moves by ~C N^-p, so successive
+    differences fall by (N_k+1 / N_k)^p; their observed order is the least-squares slope of log
+    difference against log N (of the finer run of each pair). This is the convergence of the simulation
+    to its own limit, which a comparison with an experiment cannot show when the model leaves out some of
+    the experiment's physics (the error against the data then levels off at that model error)."""
+    import json
+
+    import numpy as np
+
+    from skelsph import eulerian
+
+    if not series:
+        return {}
+    obs = []
+    for d in dirs:
+        rows = json.loads((d / "observations.json").read_text())
+        obs.append({key: np.array([r[key] for r in rows if key in r and axis in r], dtype=float)
+                    for key in [axis, *series]})
+    out = {}
+    for key in series:
+        diffs, ns = [], []
+        for a, b, n in zip(obs[:-1], obs[1:], sizes[1:]):
+            xa, xb = a[axis], b[axis]
+            if len(a[key]) < 2 or len(b[key]) < 1:
+                continue
+            sel = (xb >= xa.min()) & (xb <= xa.max())
+            diffs.append(float(np.mean(np.abs(b[key][sel] - np.interp(xb[sel], xa, a[key])))))
+            ns.append(n)
+        out[key] = {"N": ns, "differences": diffs,
+                    "order": eulerian.observed_order(ns, diffs) if len(diffs) >= 2 else math.nan}
+    return out
 
 
 def print_convergence(summary: dict) -> None:
@@ -99,6 +136,11 @@ def print_convergence(summary: dict) -> None:
         print(f"  {m:24s} SPH {o['sph']:.2f}   py-pde {g}")
     for key, c in summary["checks"].items():
         print(f"  {key}: {c['value']:.3g} {'PASS' if c['passed'] else 'FAIL'} (min {c['tolerance']['min']})")
+    if summary.get("self_convergence"):
+        print("self-convergence (mean |y_finer - y_coarser| between successive resolutions, N of the finer)")
+        for key, sc in summary["self_convergence"].items():
+            pairs = ", ".join(f"N {n:.4g}: {d:.4g}" for n, d in zip(sc["N"], sc["differences"]))
+            print(f"  {key:24s} {pairs}   order {sc['order']:.2f}")
 
 
 def convergence_figure(summary: dict, out: Path) -> Path:
@@ -108,7 +150,19 @@ def convergence_figure(summary: dict, out: Path) -> Path:
 
     plt = pyplot()
     metrics = summary["metrics"]
-    fig, axes = plt.subplots(2, len(metrics), figsize=(4.4 * len(metrics), 7.6), squeeze=False)
+    selfc = summary.get("self_convergence") or {}
+    cols = len(metrics) + (1 if selfc else 0)
+    fig, axes = plt.subplots(2, cols, figsize=(4.4 * cols, 7.6), squeeze=False)
+    if selfc:  # the last column: how far each series moves between successive resolutions
+        ax = axes[0, -1]
+        for key, sc in selfc.items():
+            if sc["differences"]:
+                ax.loglog(sc["N"], sc["differences"], "o-", label=f"{key} (order {sc['order']:.2f})")
+        ax.set_xlabel("particles per length (the finer run of each pair)")
+        ax.set_ylabel("mean |y_finer - y_coarser|")
+        ax.set_title("self-convergence", fontsize=10)
+        ax.legend(fontsize=9)
+        axes[1, -1].axis("off")
     sph, grid = summary["sph"], summary["grid"]
     for k, m in enumerate(metrics):
         order = summary["orders"][m]

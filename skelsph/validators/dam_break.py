@@ -29,6 +29,9 @@ class DamBreakMartinMoyce(Validator):
       front_speed_rel_error: |dZ/dT_sim / dZ/dT_data - 1| fitted over speed_z_range,
       residual_mean_abs_dh, residual_max_abs_dh: H = eta / (n^2 a) at the back wall against the data at
         the same shifted times (H_sim(T - s)), both curves treated alike,
+      residual_mean_abs_dh_unshifted, residual_max_abs_dh_unshifted: the same on the residual data's own
+        time axis (H_sim(T)); that file is a separate digitisation (a re-plot of the experiment, see its
+        header) whose t = 0 need not be the front table's, so the front's shift need not apply to it,
       wall_crossings, wall_penetrations.
     """
 
@@ -47,7 +50,7 @@ class DamBreakMartinMoyce(Validator):
     metrics = (
         "front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_mean_abs_dz_unshifted",
         "front_max_abs_dz_unshifted", "front_speed_rel_error", "front_speed", "residual_mean_abs_dh",
-        "residual_max_abs_dh", "wall_crossings", "wall_penetrations",
+        "residual_max_abs_dh", "residual_mean_abs_dh_unshifted", "residual_max_abs_dh_unshifted", "wall_crossings", "wall_penetrations",
     )
 
     def __init__(self, params, case):
@@ -124,6 +127,10 @@ class DamBreakMartinMoyce(Validator):
             dh = np.abs(np.interp(Tr[within] - s, T, Hs, left=1.0) - Hr[within])  # the front's shift, as for Z
             out["residual_mean_abs_dh"] = float(dh.mean()) if len(dh) else math.nan
             out["residual_max_abs_dh"] = float(dh.max()) if len(dh) else math.nan
+            within0 = (Tr > 0.0) & (Tr <= T.max())
+            dh0 = np.abs(np.interp(Tr[within0], T, Hs, left=1.0) - Hr[within0])
+            out["residual_mean_abs_dh_unshifted"] = float(dh0.mean()) if len(dh0) else math.nan
+            out["residual_max_abs_dh_unshifted"] = float(dh0.max()) if len(dh0) else math.nan
         return out
 
 

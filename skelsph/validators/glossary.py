@@ -35,6 +35,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "front_speed": ("1", "dZ/dT of the simulated front over the speed fit range"),
     "residual_mean_abs_dh": ("1", "mean |H_sim - H_data| of the back-wall height / (n^2 a), at the front's shift"),
     "residual_max_abs_dh": ("1", "max |H_sim - H_data| at the front's shift"),
+    "residual_mean_abs_dh_unshifted": ("1", "mean |H_sim - H_data| on the residual data's own time axis (no shift)"),
+    "residual_max_abs_dh_unshifted": ("1", "max |H_sim - H_data| on the residual data's own time axis (no shift)"),
     # impact_pressure (one of each per probe)
     "impact_time_<probe>": ("1", "T = t sqrt(g/H) at which the probe's p / (rho0 g H) first reaches the impact threshold"),
     "impact_time_rel_error_<probe>": ("1", "|T_impact_sim / T_impact_data - 1| at the probe"),

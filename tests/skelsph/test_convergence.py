@@ -48,3 +48,32 @@ def test_poiseuille_converges(tmp_path):
     for when in ("early", "mid", "steady"):
         metric = f"rms_error_{when}"
         assert fine["metrics"][metric]["value"] < coarse["metrics"][metric]["value"], metric
+
+
+def test_self_convergence_measures_the_order_of_a_series(tmp_path):
+    """Synthetic runs whose series is y_N(T) = sin T + N^-2 cos 3T: successive differences fall as N^-2;
+    a series that does not move (the limit reached) differs by 0; a series no run observed has no differences and no order."""
+    import json
+
+    from skelsph.studies.convergence import self_convergence
+
+    sizes, dirs = [10, 20, 40, 80], []
+    for n in sizes:
+        d = tmp_path / f"N{n}"
+        d.mkdir()
+        T = np.linspace(0.0, 3.0, 31 + n)  # each run observes at its own times: the coarser is interpolated
+        rows = [{"T": float(t), "y": float(np.sin(t) + n**-2.0 * np.cos(3 * t)), "flat": 1.0} for t in T]
+        (d / "observations.json").write_text(json.dumps(rows))
+        dirs.append(d)
+    sc = self_convergence(dirs, sizes, ["y", "flat"], "T")
+    assert sc["y"]["N"] == [20, 40, 80] and len(sc["y"]["differences"]) == 3
+    assert abs(sc["y"]["order"] - 2.0) < 0.05, sc["y"]
+    assert sc["flat"]["differences"] == [0.0, 0.0, 0.0]
+    missing = self_convergence(dirs, sizes, ["not_observed"], "T")["not_observed"]
+    assert missing["differences"] == [] and np.isnan(missing["order"])
+
+
+def test_dam_break_series_are_observed():
+    """The dam break's study compares Z(T) and H(T), which its validator observes."""
+    case = load_case("dam_break_2d")
+    assert case["convergence"]["series"] == ["Z", "H"] and case["convergence"]["series_axis"] == "T"

@@ -55,7 +55,8 @@ def test_dam_break_2d_against_martin_moyce(tmp_path):
                       ["front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error"])
     shift = r["metrics"]["front_shift"]
     assert shift["tolerance"] == {"min": 0.0, "max": 0.35, "invariant": False}
-    for m in ("residual_mean_abs_dh", "residual_max_abs_dh"):  # reported at the front's shift, not gated
+    for m in ("residual_mean_abs_dh", "residual_max_abs_dh",  # reported at the front's shift and unshifted
+              "residual_mean_abs_dh_unshifted", "residual_max_abs_dh_unshifted"):
         assert r["metrics"][m]["tolerance"] is None and math.isfinite(r["metrics"][m]["value"])
 
 

@@ -474,6 +474,13 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     if previous is not None and previous_file.resolve() != (out / "previous_summary.json").resolve():
         shutil.copy(previous_file, out / "previous_summary.json")
     t0 = time.perf_counter()
+    phases: dict[str, float] = {}  # wall seconds of each part of the build, printed and kept in summary.json
+
+    def phase(name: str, since: float) -> float:
+        now = time.perf_counter()
+        phases[name] = now - since
+        return now
+
     if from_results:
         runs_dir = Path(from_results)
         measured = (previous or {}).get("performance") if previous else None
@@ -481,6 +488,7 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         runs_dir = out / "runs"
         sweeps = sweeps if sweeps is not None else default_sweeps()
         run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
+        t = phase("cases", t0)
         measured = None
         if not cases:  # the whole suite: the fault-injection table too (coarse runs, about a minute)
             from skelsph.studies.claims import run_claims
@@ -488,16 +496,26 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
 
             print("report: injecting faults (skelsph faults)", file=sys.stderr)
             run_faults(runs_dir / "faults", jobs=jobs)
+            t = phase("faults", t)
             print("report: the paper's claims (skelsph/studies/claims.py)", file=sys.stderr)
             run_claims(tier, runs_dir / "claims", jobs=jobs)
+            t = phase("claims", t)
+    t = time.perf_counter()
     if perf and not from_results:
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
         measured = measure_throughput()
+        t = phase("throughput", t)
     if measured is not None:
         measured = {**measured, "peer_rows": saved_peer_rows()}
     page = build_report(runs_dir, out, tier, previous, measured, sweeps if sweeps is not None else default_sweeps(), movies,
                         history=history is not None)
+    t = phase("page", t)  # figures, renders, movies and the HTML
     summary = json.loads((out / "summary.json").read_text())
+    summary["phase_seconds"] = phases
+    from skelsph.output import write_json
+
+    write_json(out / "summary.json", summary)
+    print("report: " + ", ".join(f"{k} {v:.0f} s" for k, v in phases.items()), file=sys.stderr)
     if history is not None:
         from skelsph.studies import history as hist
 

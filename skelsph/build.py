@@ -261,6 +261,9 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     except KeyError:
         raise CaseError(case.file, "variant", variant, f"unknown variant (available: {', '.join(VARIANTS)})") from None
     check_memory(case)  # before anything large is allocated
+    from skelsph import skeleton_cache
+
+    skeleton_cache.install()  # keyframe fits shared between the processes of a build ($SKELSPH_SKELETON_CACHE)
     if case["time"]["step"] == "adaptive" and not case["effects"] and not math.isfinite(case["time"]["max_dt"]):
         raise CaseError(case.file, "time.step", "adaptive", "no effect is declared, so nothing limits an adaptive "
                         "step: set time.step = 'fixed' and time.dt, or time.max_dt")

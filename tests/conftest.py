@@ -11,6 +11,16 @@ import pytest
 from skelsph.case import load_case
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _shared_skeleton_fits(tmp_path_factory):
+    """The test processes of one session share the keyframe fits they make (skelsph/skeleton_cache.py):
+    the hand's skeleton and RBF fit (10-30 s) is made once, not once per test process and case variant."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the workers' folders share this parent
+    os.environ.setdefault("SKELSPH_SKELETON_CACHE", str(root / "skeleton_cache"))
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -473,6 +473,8 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     out.mkdir(parents=True, exist_ok=True)
     if previous is not None and previous_file.resolve() != (out / "previous_summary.json").resolve():
         shutil.copy(previous_file, out / "previous_summary.json")
+    from skelsph import skeleton_cache
+
     t0 = time.perf_counter()
     phases: dict[str, float] = {}  # wall seconds of each part of the build, printed and kept in summary.json
 
@@ -486,6 +488,10 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         measured = (previous or {}).get("performance") if previous else None
     else:
         runs_dir = out / "runs"
+        if not os.environ.get(skeleton_cache.ENV):  # the keyframe fits are made once in this build and
+            cache = runs_dir / "skeleton_cache"  # shared by its runs (skelsph/skeleton_cache.py)
+            shutil.rmtree(cache, ignore_errors=True)
+            skeleton_cache.share_in(cache)
         sweeps = sweeps if sweeps is not None else default_sweeps()
         run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
         t = phase("cases", t0)

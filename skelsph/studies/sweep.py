@@ -174,6 +174,9 @@ def run_sweep(pts: list[dict], out: str | Path, executor: Executor | None, threa
         print(f"  [{finished[0]}/{len(todo)}] {r['case']} {r['variant']} {r['overrides']}: {r['status']}"
               f"{'' if r['status'] == 'ok' else ' (' + r.get('error', '') + ')'}", file=sys.stderr)
 
+    from skelsph import skeleton_cache
+
+    skeleton_cache.share_in(out / "skeleton_cache")  # points that differ only in gains share one fit per keyframe
     run_calls(run_point, [(p, str(out)) for p in todo], on_done=done, catch=True, pool=executor)
     ordered = [results[p["key"]] for p in pts]
     write_table(ordered, out)

@@ -37,6 +37,9 @@ def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = No
         done[order[k].name] = r
         print(f"  {r['case']}: {'passed' if r['passed'] else 'FAILED'} ({r['wall_seconds']:.1f} s)", file=sys.stderr)
 
+    from skelsph import skeleton_cache
+
+    skeleton_cache.share_in(out / "skeleton_cache")
     run_calls(_run_one, [(c, out / c.name, frames, variant) for c in order], jobs=jobs, on_done=report)
     results = [done[c.name] for c in loaded]
     summary = {"tier": tier, "variant": variant, "passed": all(r["passed"] for r in results),

@@ -71,8 +71,8 @@ class FolderMemo(MutableMapping):
             tmp = self._file(key).with_suffix(f".{os.getpid()}.tmp")
             tmp.write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
             os.replace(tmp, self._file(key))
-        except OSError:  # a read-only or full disk: the memo still works in this process
-            pass
+        except (OSError, pickle.PicklingError, TypeError, AttributeError):  # a read-only or full disk, or an
+            pass  # object that does not pickle: the memo still works in this process
 
     def __delitem__(self, key) -> None:
         self.memory.pop(key, None)

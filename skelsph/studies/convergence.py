@@ -121,19 +121,20 @@ def self_convergence(dirs: list[Path], sizes: list[float], series: list[str], ax
 def print_convergence(summary: dict) -> None:
     ms = summary["metrics"]
     print(f"{summary['case']}: SPH (N = {summary['length']:.3g} m / spacing)")
-    print("  " + "N".ljust(8) + "wall s".ljust(9) + "".join(m.ljust(20) for m in ms))
+    w = {m: max(20, len(m) + 2) for m in ms}  # a column as wide as its metric's name
+    print("  " + "N".ljust(8) + "wall s".ljust(9) + "".join(m.ljust(w[m]) for m in ms))
     for row in summary["sph"]:
-        print("  " + f"{row['N']:<8.4g}{row['wall_seconds']:<9.1f}" + "".join(f"{row['errors'][m]:<20.4g}" for m in ms))
+        print("  " + f"{row['N']:<8.4g}{row['wall_seconds']:<9.1f}" + "".join(f"{row['errors'][m]:<{w[m]}.4g}" for m in ms))
     if summary["grid"]:
         print("py-pde (cells)")
         for row in summary["grid"]:
             errs = row.get("errors", {})
             print("  " + f"{row['cells']:<8d}{row['wall_seconds']:<9.2f}" + "".join(
-                f"{errs[m]:<20.4g}" if m in errs else "-".ljust(20) for m in ms))
+                f"{errs[m]:<{w[m]}.4g}" if m in errs else "-".ljust(w[m]) for m in ms))
     print("observed orders")
     for m, o in summary["orders"].items():
         g = "-" if o["grid"] is None else f"{o['grid']:.2f}"
-        print(f"  {m:24s} SPH {o['sph']:.2f}   py-pde {g}")
+        print(f"  {m:32s} SPH {o['sph']:.2f}   py-pde {g}")
     for key, c in summary["checks"].items():
         print(f"  {key}: {c['value']:.3g} {'PASS' if c['passed'] else 'FAIL'} (min {c['tolerance']['min']})")
     if summary.get("self_convergence"):

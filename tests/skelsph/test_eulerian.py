@@ -75,7 +75,9 @@ def test_channel_flow_against_series_and_py_pde(tmp_path, name):
 
 @pytest.mark.slow
 def test_diffusion_of_a_gaussian(tmp_path):
-    result, m = _run("diffusion_2d", tmp_path)
+    # the two finer grids of the case's three (each grid's py-pde compilation is 15-30 s); the gate on the
+    # grid's error (at the finest, 128^2) is the case's
+    result, m = _run("diffusion_2d", tmp_path, {"validation.grid_cells": [64.0, 128.0]})
     assert m["scalar_total_change"]["value"] < 1e-12  # the pairwise form conserves the scalar exactly
     assert m["grid_order"]["value"] > 1.5
 

@@ -3,6 +3,7 @@ extra, and a command that needs a missing one says so in one line, naming the ex
 missing libraries are simulated by an import blocker in a subprocess (CI also installs the bare wheel in
 a fresh environment, .ci/run)."""
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -24,8 +25,11 @@ BLOCKER = textwrap.dedent('''
 
 
 def core_only(tmp_path, *args):
+    # without the session's shared keyframe fits (tests/conftest.py): a core install makes its own, and a
+    # fit another test made would let a control run skip the cross-check whose extra is missing
+    env = {k: v for k, v in os.environ.items() if k != "SKELSPH_SKELETON_CACHE"}
     return subprocess.run([sys.executable, "-c", BLOCKER, *args], capture_output=True, text=True, timeout=300,
-                          cwd=tmp_path)
+                          cwd=tmp_path, env=env)
 
 
 def test_the_core_lists_the_cases_and_runs_a_case_with_the_reference(tmp_path):

@@ -29,12 +29,14 @@ from .state import ParticleState
 @dataclass
 class SimulationInfo:
     """What an effect may need to know when it is built: dimension, rest density (kg/m^3), support
-    radius (m) and initial particle spacing (m)."""
+    radius (m), initial particle spacing (m) and the name of the density kernel (its lattice sum sets the
+    particle mass, m = rho0 / sum_j W_ij on the lattice)."""
 
     dim: int
     rest_density: float
     support_radius: float
     spacing: float
+    density_kernel: str = "wendland_c2"
 
 
 class SimulationStats:

@@ -277,7 +277,8 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     eos_params = dict(case["fluid"]["eos"])
     eos_cls = EQUATIONS_OF_STATE[eos_params.pop("type")]
     eos = eos_cls(rest_density=rho0, **eos_params)
-    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx)
+    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
+                          density_kernel=sph["density_kernel"])
     effects = []
     for e in case["effects"]:
         try:

@@ -14,10 +14,17 @@ from ..smoothing_kernels import KERNELS, make_kernel
 from .base import Effect
 
 
+def _no_correction(v):
+    return None if v is False else ("the mean-pressure form has no lattice correction (its factor-two error is the "
+                                    "published form's); pressure_monaghan1992 has one")
+
+
 class PressureMueller2003(Effect):
     name = "pressure_mueller2003"
     parameters = {
         "kernel": Param("str", "spiky", doc="kernel whose gradient is used (Müller: spiky)", choices=tuple(KERNELS)),
+        "lattice_correction": Param("bool", False, doc="false only (pressure_monaghan1992 has the correction)",
+                                    check=_no_correction),
     }
 
     def __init__(self, params, sim):

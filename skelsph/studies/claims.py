@@ -57,13 +57,33 @@ def claim_runs() -> list[tuple[str, str, dict]]:
     # the baseline has no fit: its particles pull with the uniform gains (Thürey et al. 2006)
     runs = [(f"volume-{c}", c, {f"{CONTROL}.placement": "volume", f"{CONTROL}.weighting": "uniform"})
             for c in FIGURE_CASES]
-    runs.append(("no_contours-hand_liquid_3d", "hand_liquid_3d", {f"{CONTROL}.contour_spacing": 0.0}))
+    # the runs whose claims read only the shape (IoU, surface) stop once it is measured: the liquid hand's
+    # release and fall after its metric time (0.3 of its 1.1 s) would cost a minute of the report for nothing
+    # (the volume baseline runs whole: its control share is compared with the full run's)
+    shape_only = {c: _shape_end(c) for c in WEIGHTING_CASES + ("hand_liquid_3d",)}
+    runs.append(("no_contours-hand_liquid_3d", "hand_liquid_3d",
+                 {f"{CONTROL}.contour_spacing": 0.0, **shape_only["hand_liquid_3d"]}))
     runs += [(f"count_{L:g}-sphere_keyframe_2d", "sphere_keyframe_2d",
               {f"{CONTROL}.max_arc_spacing": L, f"{CONTROL}.contour_spacing": L}) for L in COUNT_SPACINGS if L != 0.03]
-    runs += [(f"uniform-{c}", c, {f"{CONTROL}.weighting": "uniform"}) for c in WEIGHTING_CASES]
+    runs += [(f"uniform-{c}", c, {f"{CONTROL}.weighting": "uniform", **shape_only[c]}) for c in WEIGHTING_CASES]
     runs.append(("mean_pressure-hydrostatic_column_2d", "hydrostatic_column_2d",
-                 {"effects.pressure_monaghan1992.type": "pressure_mueller2003"}))
+                 {"effects.pressure_monaghan1992.lattice_correction": False,  # the published form, as published
+                  "effects.pressure_monaghan1992.type": "pressure_mueller2003"}))
     return runs
+
+
+def _shape_end(name: str) -> dict:
+    """{"time.end": t} when case ``name`` runs on past the time its shape metrics need (the metric time,
+    plus ``later`` and one observation interval), else {}."""
+    from skelsph.case import load_case
+
+    case = load_case(name, tier=None)
+    v, t = case["validation"], case["time"]
+    keyframes = case.effect("skeletal_control")["keyframes"]
+    metric = v.get("metric_time", -1.0)
+    metric = metric if metric is not None and metric >= 0 else max(k["time"] for k in keyframes)
+    need = metric + (v.get("later") or 0.0) + t["observe_interval"]
+    return {"time.end": round(need, 9)} if need < t["end"] else {}
 
 
 def _run_one(label: str, name: str, tier: str, overrides: dict, out: str, threads: int) -> dict:

@@ -134,3 +134,36 @@ def test_morris_lattice_correction_makes_the_laplacian_of_a_quadratic_exact(dim)
         a = effect.acceleration(ctx)
         assert a[centre, 0] == pytest.approx(expected, rel=1e-10)
         assert np.abs(a[centre, 1:]).max() < 1e-12 * nu
+
+
+@pytest.mark.parametrize("dim,support_factor", [(2, 4.0), (2, 3.0), (3, 4.0)])
+def test_pressure_lattice_correction_makes_a_linear_pressure_exact(dim, support_factor):
+    """On the perfect lattice at rest, with the masses of the density normalisation (m = rho0 / sum W), a
+    pressure of unit gradient p = G x gives Monaghan's a = -G / rho0 with the lattice correction and
+    -kappa G / rho0 without it (kappa = 0.9980 for Wendland C2 at 4 dx in 2D: the hydrostatic column's
+    0.2 % floor); Müller's form refuses it."""
+    from reference.effects.pressure_monaghan1992 import lattice_gradient
+    from reference.simulation import SimulationInfo
+    from reference.smoothing_kernels import lattice_sum, make_kernel
+
+    dx = 0.01
+    support = support_factor * dx
+    reach = int(support_factor) + 1
+    axis = np.arange(-reach, reach + 1) * dx
+    x = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
+    rho0, G = 1000.0, 5.0e3
+    kernel = make_kernel("wendland_c2", support, dim)
+    mass = rho0 / lattice_sum(kernel, dx)
+    ctx, _ = make_context(x, mass=np.full(len(x), mass), support=support, density_kernel="wendland_c2")
+    set_fields(ctx, np.full(len(x), rho0), G * x[:, 0])
+    centre = int(np.argmin(np.linalg.norm(x, axis=1)))
+    kappa = lattice_gradient(kernel, kernel, dx, dim)
+    assert 0.99 < kappa < 1.01 and kappa != 1.0
+    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx, density_kernel="wendland_c2")
+    for corrected, expected in ((True, -G / rho0), (False, -kappa * G / rho0)):
+        effect = EFFECTS["pressure_monaghan1992"]({"kernel": "wendland_c2", "lattice_correction": corrected}, info)
+        a = effect.acceleration(ctx)
+        assert a[centre, 0] == pytest.approx(expected, rel=1e-10)
+        assert np.abs(a[centre, 1:]).max() < 1e-10 * G / rho0
+    mueller = EFFECTS["pressure_mueller2003"].parameters["lattice_correction"]  # accepted as false only
+    assert mueller.check(False) is None and "published" in mueller.check(True)

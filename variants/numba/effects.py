@@ -249,10 +249,13 @@ class PressureMonaghan1992Numba(PressureMonaghan1992):
 
     def acceleration(self, ctx):
         if self.fused_with is not None:
-            return _fused(ctx, self, self.fused_with)[0]
-        st = ctx.state
-        return _pressure(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure,
-                         self.form, *kernel_args(self.kernel))
+            a = _fused(ctx, self, self.fused_with)[0]
+        else:
+            st = ctx.state
+            a = _pressure(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure,
+                          self.form, *kernel_args(self.kernel))
+        factor = getattr(self, "lattice_factor", 1.0)  # the reference's lattice_correction (Monaghan form only)
+        return a if factor == 1.0 else a / factor
 
 
 class PressureMueller2003Numba(PressureMueller2003):

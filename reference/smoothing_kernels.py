@@ -214,3 +214,16 @@ def lattice_sum(kernel: SmoothingKernel, spacing: float) -> float:
     grids = np.meshgrid(*([axis] * kernel.dim), indexing="ij")
     r = np.sqrt(sum(g**2 for g in grids)).ravel()
     return float(np.sum(kernel.value(r)))
+
+
+def lattice_neighbours(kernel: SmoothingKernel, spacing: float, dim: int):
+    """The neighbours j of a particle i at the origin of the perfect lattice (spacing ``spacing``) within
+    the support: (x_ij = x_i - x_j (m), |x_ij| (m), grad_i W_ij (1/m^(d+1))). For the lattice calibrations of
+    the operators (viscosity_morris1997.lattice_laplacian, pressure_monaghan1992.lattice_gradient)."""
+    reach = int(np.ceil(kernel.support_radius / spacing))
+    axis = np.arange(-reach, reach + 1) * spacing
+    x_j = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
+    r = np.linalg.norm(x_j, axis=1)
+    inside = (r > 0.0) & (r < kernel.support_radius)
+    x_ij, r = -x_j[inside], r[inside]
+    return x_ij, r, kernel.gradient(x_ij, r)

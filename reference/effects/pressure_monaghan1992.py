@@ -18,12 +18,10 @@ option: its factor-two error is the published form's (see pressure_mueller2003).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..params import Param
-from ..smoothing_kernels import lattice_sum, make_kernel
+from ..smoothing_kernels import lattice_neighbours, lattice_sum, make_kernel
 from .pressure_mueller2003 import PressureMueller2003
 
 
@@ -31,13 +29,7 @@ def lattice_gradient(kernel, density_kernel, spacing: float, dim: int) -> float:
     """kappa: the symmetric pressure operator's value on the perfect lattice (spacing dx) at rest, for
     p = x (unit gradient), with the particle volume V = 1 / lattice_sum(density_kernel) of the mass
     normalisation: V sum_j (x_j - x_i) dW_ij/dx_i (dimensionless; 1 in the continuum)."""
-    reach = int(math.ceil(kernel.support_radius / spacing))
-    axis = np.arange(-reach, reach + 1) * spacing
-    x_j = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
-    r = np.linalg.norm(x_j, axis=1)
-    inside = (r > 0.0) & (r < kernel.support_radius)
-    x_ij, r = -x_j[inside], r[inside]  # particle i at the origin
-    grad = kernel.gradient(x_ij, r)  # grad_i W_ij
+    x_ij, _, grad = lattice_neighbours(kernel, spacing, dim)  # particle i at the origin
     return float(np.sum(-x_ij[:, 0] * grad[:, 0]) / lattice_sum(density_kernel, spacing))
 
 

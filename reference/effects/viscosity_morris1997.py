@@ -17,12 +17,11 @@ and 0.991 in 3D, a viscosity 1.5 % (2D) too low, which drove poiseuille_2d's cen
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ..params import Param, non_negative
-from ..smoothing_kernels import KERNELS, make_kernel
+from ..smoothing_kernels import KERNELS, lattice_neighbours, make_kernel
 from .base import Effect
 
 SINGULARITY_GUARD = 0.01  # eta^2 / h^2 in Morris et al. 1997 eq. 8
@@ -31,13 +30,7 @@ SINGULARITY_GUARD = 0.01  # eta^2 / h^2 in Morris et al. 1997 eq. 8
 def lattice_laplacian(kernel, spacing: float, dim: int) -> float:
     """The Morris operator sum_j V_j 2 (x_ij . grad_i W_ij) / (|x_ij|^2 + 0.01 h^2) (f_i - f_j) at a particle
     of the perfect lattice (spacing dx, volume V = dx^d) for f = x^2 / 2, whose Laplacian is 1."""
-    reach = int(math.ceil(kernel.support_radius / spacing))
-    axis = np.arange(-reach, reach + 1) * spacing
-    x_j = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
-    r = np.linalg.norm(x_j, axis=1)
-    inside = (r > 0.0) & (r < kernel.support_radius)
-    x_ij, r = -x_j[inside], r[inside]  # particle i at the origin
-    grad = kernel.gradient(x_ij, r)
+    x_ij, r, grad = lattice_neighbours(kernel, spacing, dim)  # particle i at the origin
     h = 0.5 * kernel.support_radius
     f_ij = -0.5 * x_ij[:, 0] ** 2  # f_i - f_j with f(0) = 0
     ops = 2.0 * np.einsum("ij,ij->i", x_ij, grad) / (r**2 + SINGULARITY_GUARD * h**2) * f_ij

@@ -17,7 +17,6 @@ and 0.991 in 3D, a viscosity 1.5 % (2D) too low, which drove poiseuille_2d's cen
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..params import Param, non_negative

@@ -43,22 +43,30 @@ class BoundaryAdami2012:
         sel = (kind[pairs.i] == ParticleKind.WALL) & (kind[pairs.j] == ParticleKind.FLUID)
         return pairs.i[sel], pairs.j[sel], pairs.r_ij[sel], pairs.distance[sel]
 
-    def wall_pressure_density(self, ctx, fluid_density, fluid_pressure):
-        """Fill wall entries of (density, pressure) arrays in place; fluid entries are left as given."""
+    def wall_pressure(self, ctx, fluid_density, fluid_pressure, body_force: bool = True):
+        """A copy of ``fluid_pressure`` (Pa) with the wall entries of Adami eq. 27 (0 without a fluid
+        neighbour); ``body_force = False`` drops the (g - a_w) term (a pressure that balances no body force,
+        as the divergence pressure of reference.dfsph)."""
         w, f, r_wf, dist = self._wall_fluid_pairs(ctx)
         n = ctx.state.n
         W = ctx.density_kernel.value(dist)
         sum_w = np.bincount(w, weights=W, minlength=n)
         sum_p = np.bincount(w, weights=fluid_pressure[f] * W, minlength=n)
-        # (g - a_w) . r_wf rho_f W ; walls are not accelerated here (a_w = 0)
-        g_dot_r = r_wf @ self.body_acceleration(ctx.state.time)
-        sum_rho_r = np.bincount(w, weights=fluid_density[f] * g_dot_r * W, minlength=n)
+        if body_force:  # (g - a_w) . r_wf rho_f W ; walls are not accelerated here (a_w = 0)
+            g_dot_r = r_wf @ self.body_acceleration(ctx.state.time)
+            sum_p = sum_p + np.bincount(w, weights=fluid_density[f] * g_dot_r * W, minlength=n)
         wall = ~ctx.state.fluid
         has = wall & (sum_w > 0.0)
         p = fluid_pressure.copy()
-        rho = fluid_density.copy()
         p[wall] = 0.0
-        p[has] = (sum_p[has] + sum_rho_r[has]) / sum_w[has]
+        p[has] = sum_p[has] / sum_w[has]
+        return p
+
+    def wall_pressure_density(self, ctx, fluid_density, fluid_pressure):
+        """Fill wall entries of (density, pressure) arrays in place; fluid entries are left as given."""
+        p = self.wall_pressure(ctx, fluid_density, fluid_pressure)
+        wall = ~ctx.state.fluid
+        rho = fluid_density.copy()
         if ctx.eos.clamp_negative:
             p[wall] = np.maximum(p[wall], 0.0)
         rho[wall] = ctx.eos.density(p[wall])

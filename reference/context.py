@@ -211,3 +211,45 @@ class StepContext:
         normal = pairs.sum(Vj[:, None] * kernel.gradient(pairs.r_ij, pairs.distance))
         lap = pairs.sum(Vj * kernel.laplacian(pairs.distance), self_volume * kernel.laplacian(zero)[0])
         return c, normal, lap
+
+    # ---- operators of the incompressible solver (reference.dfsph; formulas there) --------------------
+    @cached_property
+    def dfsph_density(self) -> np.ndarray:
+        """(n,) summation density rho_i = sum_j m_j W_ij (self included) over fluid and wall neighbours,
+        kg/m^3: the solver's rho on fluid rows (wall rows unused), whatever the case's density form."""
+        self._mark("dfsph_density")
+        st, pairs = self.state, self.pairs
+        w0 = float(self.density_kernel.value(np.zeros(1))[0])
+        return pairs.sum(st.mass[pairs.j] * self.density_kernel.value(pairs.distance), self_values=st.mass * w0)
+
+    @cached_property
+    def dfsph_factor_sums(self) -> tuple[np.ndarray, np.ndarray]:
+        """(|sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 (kg^2/m^(2d+2)), neighbour count) per
+        fluid row (0 on walls): the denominator of the stiffness factor alpha_i (BK17 eq. 11)."""
+        self._mark("dfsph_factors")
+        st, pairs = self.state, self.fluid_pairs
+        g = st.mass[pairs.j, None] * self.kernel_gradient(self.density_kernel)
+        square = np.where(st.fluid[pairs.j], np.einsum("ij,ij->i", g, g), 0.0)
+        vector = pairs.sum(g)
+        counts = np.bincount(pairs.i, minlength=st.n).astype(float)
+        return np.einsum("ij,ij->i", vector, vector) + pairs.sum(square), counts
+
+    def velocity_divergence(self, velocity: np.ndarray) -> np.ndarray:
+        """(n,) sum_j m_j (v_i - v_j) . grad W_ij for ``velocity`` on fluid rows (0 on walls), kg/m^3/s:
+        the continuity rate D rho_i / Dt (BK17 eq. 12) of any velocity field."""
+        pairs = self.fluid_pairs
+        grad = self.kernel_gradient(self.density_kernel)
+        m = self.state.mass
+        return pairs.sum(m[pairs.j] * np.einsum("ij,ij->i", velocity[pairs.i] - velocity[pairs.j], grad))
+
+    def dfsph_wall_pressure(self, fluid_pressure: np.ndarray, body_force: bool) -> np.ndarray:
+        """``fluid_pressure`` (Pa) with the walls' from the boundary model (reference.boundaries:
+        BoundaryAdami2012.wall_pressure, the fluid density that of ``dfsph_density``)."""
+        return self.settings.boundary.wall_pressure(self, self.dfsph_density, fluid_pressure, body_force)
+
+    def stiffness_acceleration(self, k: np.ndarray) -> np.ndarray:
+        """(n, d) a_i = -sum_j m_j (k_i + k_j) grad W_ij with k = kappa / rho = p / rho^2 (m^5/(kg s^2)) on
+        every particle (BK17 eq. 9); m/s^2 on fluid rows, 0 on walls."""
+        pairs = self.fluid_pairs
+        grad = self.kernel_gradient(self.density_kernel)
+        return pairs.sum(-(self.state.mass[pairs.j] * (k[pairs.i] + k[pairs.j]))[:, None] * grad)

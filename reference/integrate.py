@@ -24,11 +24,13 @@ from .context import StepContext
 from .timestep import choose_time_step
 
 
-def evaluate_accelerations(sim, state) -> tuple[np.ndarray, StepContext]:
+def evaluate_accelerations(sim, state, ctx=None) -> tuple[np.ndarray, StepContext]:
     """Sum of all declared effects' accelerations; zero on walls. Records density/pressure on state.
     With the continuity density form the integrator asks ``ctx.density_rate`` itself, at the velocity
-    its scheme needs (the pairs stay those of this evaluation)."""
-    ctx = sim.context_class(state, sim.settings)  # a variant may compile parts of it
+    its scheme needs (the pairs stay those of this evaluation). ``ctx``: a context of this state's
+    positions already built this step (the DFSPH step's, whose solves used only its pairs and density)."""
+    if ctx is None:
+        ctx = sim.context_class(state, sim.settings)  # a variant may compile parts of it
     a = np.zeros_like(state.position)
     seconds = sim.stats.effect_seconds
     for effect in sim.effects:

@@ -102,17 +102,20 @@ class Simulation:
     container_upper, walled sides[, obstacle boxes]) or None; fluid found beyond a walled side or inside
     an obstacle is recorded in ``crossed``.
     context_class: the StepContext a variant compiles parts of; implementations: which code runs each effect.
+    pressure_solver: None (the pressure comes from the EOS and a pressure effect) or an incompressible
+    solver (reference.dfsph.DivergenceFreeSPH), whose step is then the integrator.
     """
 
     def __init__(self, state: ParticleState, settings: SPHSettings, effects, constraints, time_settings: dict,
                  integrator: str, spacing: float, walls=None, context_class=StepContext,
-                 implementations: dict | None = None, variant: str = "reference"):
+                 implementations: dict | None = None, variant: str = "reference", pressure_solver=None):
         self.state = state
         self.settings = settings
         self.effects = effects
         self.constraints = constraints
         self.time_settings = time_settings
-        self.integrator = INTEGRATORS[integrator]
+        self.pressure_solver = pressure_solver
+        self.integrator = INTEGRATORS[integrator] if pressure_solver is None else pressure_solver.step
         self.spacing = spacing
         self.context_class = context_class
         self.implementations = implementations or {e.name: "reference" for e in effects}
@@ -177,6 +180,8 @@ class Simulation:
             d["previous_evaluation"] = tuple(a.copy() for a in self.previous_evaluation)
         d["effects"] = {e.name: e.state_dict() for e in self.effects}
         d["constraints"] = [c.state_dict() for c in self.constraints]
+        if self.pressure_solver is not None:
+            d["pressure_solver"] = self.pressure_solver.state_dict()
         return d
 
     def load_state_dict(self, d: dict) -> None:
@@ -196,6 +201,8 @@ class Simulation:
             e.load_state_dict(d["effects"].get(e.name, {}))
         for c, cd in zip(self.constraints, d["constraints"]):
             c.load_state_dict(cd)
+        if self.pressure_solver is not None:
+            self.pressure_solver.load_state_dict(d["pressure_solver"])
         if "previous_acceleration" in d:  # leapfrog: a^n and its context, rebuilt as the step left them
             self.previous_evaluation = tuple(np.array(a) for a in d["previous_evaluation"])
             rebuild_leapfrog_cache(self)

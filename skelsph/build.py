@@ -15,6 +15,7 @@ import numpy as np
 from reference.boundaries import BOUNDARIES
 from reference.constraints import DomainBox, WallCollision
 from reference.context import SPHSettings
+from reference.dfsph import DivergenceFreeSPH
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.params import CaseError, EffectParamError
@@ -326,5 +327,10 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     effects, constraints, context_class, implementations = impl.prepare(effects, constraints, info, fallback)
     obstacles = [(np.array(o["lower"]), np.array(o["upper"])) for o in case["obstacles"]]
     walls = None if b is None else (np.array(b["container_lower"]), np.array(b["container_upper"]), b["walls"], obstacles)
+    solver = None
+    ps = case.data.get("pressure_solver") or {"type": "weakly_compressible"}  # older resolved cases lack it
+    if ps["type"] == "dfsph":
+        solver = DivergenceFreeSPH(ps, rho0, dx, density_kernel, dim)
     return Simulation(state, settings, effects, constraints, case["time"], case["time"]["integrator"], dx,
-                      walls=walls, context_class=context_class, implementations=implementations, variant=variant)
+                      walls=walls, context_class=context_class, implementations=implementations, variant=variant,
+                      pressure_solver=solver)

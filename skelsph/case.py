@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from reference.boundaries import BOUNDARIES
+from reference.dfsph import PARAMETERS as PRESSURE_SOLVER_PARAMETERS
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.integrate import INTEGRATORS
@@ -124,6 +125,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "count": Param("str", "threshold", doc="threshold (the level above) or fit: the sum of the fit's counts "
                        "n_i, on the lattice cells of highest rho^ (the paper)", choices=("threshold", "fit")),
     },
+    "pressure_solver": PRESSURE_SOLVER_PARAMETERS,  # reference.dfsph: weakly_compressible (default) or dfsph
     "validation": {
         "type": Param("str", doc="validator name (skelsph.validators)"),
         "tolerances": Param("table", {}),
@@ -141,7 +143,7 @@ TOLERANCE_SCHEMA = {
 }
 
 TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "obstacles", "fluid_blocks", "fluid_points",
-             "fluid_from_control", "effects", "guard", "validation", "convergence", "tiers")
+             "fluid_from_control", "effects", "pressure_solver", "guard", "validation", "convergence", "tiers")
 
 
 @dataclass
@@ -222,7 +224,7 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
     for depth, part in enumerate(parts[:-1]):
         if part not in node:
             # allow creating tables the schema knows (e.g. a tolerance entry), refuse others
-            if (parts[0] == "validation" and depth >= 1) or (parts == ["guard", parts[-1]] and depth == 0):
+            if (parts[0] == "validation" and depth >= 1) or (parts[0] in ("guard", "pressure_solver") and len(parts) == 2):
                 node[part] = {}
             else:
                 raise CaseError(file, key, value, f"{origin} names no key of this case")
@@ -240,6 +242,8 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
         allowed = True
     if not allowed and section == "guard" and len(parts) == 2:
         allowed = leaf in GUARD_SCHEMA
+    if not allowed and section == "pressure_solver" and len(parts) == 2:
+        allowed = leaf in PRESSURE_SOLVER_PARAMETERS
     if not allowed:
         raise CaseError(file, key, value, f"{origin} names no key of this case")
     node[leaf] = value
@@ -403,6 +407,7 @@ def resolve(raw: dict, file: str) -> dict:
         seen.add(etype)
         spec = {"type": Param("str"), **EFFECTS[etype].parameters}
         out["effects"].append(resolve_table(file, f"effects.{etype}", effect, spec, dim))
+    out["pressure_solver"] = resolve_pressure_solver(file, raw.get("pressure_solver", {}), out)
     if "validation" in raw:
         v = raw["validation"]
         if not isinstance(v, dict) or "type" not in v:
@@ -434,6 +439,29 @@ def resolve(raw: dict, file: str) -> dict:
         out["convergence"] = resolve_convergence(file, raw["convergence"],
                                                  resolve_validator(out["validation"]["type"], file).metric_names(out["validation"]))
     return out
+
+
+PRESSURE_EFFECTS = ("pressure_monaghan1992", "pressure_mueller2003")
+
+
+def resolve_pressure_solver(file: str, raw: dict, out: dict) -> dict:
+    """[pressure_solver]: the weakly compressible default, or DFSPH (reference.dfsph), which brings its
+    own pressure, its own scheme (symplectic Euler around its two solves) and the summation density."""
+    ps = resolve_table(file, "pressure_solver", raw, SCHEMA["pressure_solver"], out["case"]["dimension"])
+    if ps["type"] != "dfsph":
+        return ps
+    for e in out["effects"]:
+        if e["type"] in PRESSURE_EFFECTS:
+            raise CaseError(file, f"effects.{e['type']}", e["type"], "pressure_solver.type = 'dfsph' computes the "
+                            "pressure itself: remove the pressure effect (the EOS then only sets the walls' and "
+                            "the artificial viscosity's sound speed)")
+    if out["time"]["integrator"] != "symplectic_euler":
+        raise CaseError(file, "time.integrator", out["time"]["integrator"], "DFSPH steps by symplectic Euler around "
+                        "its two solves: leave time.integrator = 'symplectic_euler'")
+    if out["sph"]["density"] != "summation":
+        raise CaseError(file, "sph.density", out["sph"]["density"], "DFSPH keeps the summation density at rho0: "
+                        "set sph.density = 'summation'")
+    return ps
 
 
 CONVERGENCE_SCHEMA = {

@@ -124,6 +124,7 @@ def run_record(case, sim, validator, metrics: dict, passed: bool, clock, setup: 
         "time_step_limits": dict(sim.stats.limit_counts),
         "profile": profile(sim.stats),
         "smallest_dt": sim.stats.smallest_dt,
+        "pressure_solver": None if sim.pressure_solver is None else sim.pressure_solver.summary(),
         "wall_crossings": sim.n_wall_crossings,
         "wall_penetrations": sim.n_wall_penetrations,
         "left_domain": sim.n_left_domain,

@@ -157,7 +157,7 @@ class GuardTracker(Tracker):
 
 class ProgressTracker(Tracker):
     """Every 20 steps: advance the bar (on a terminal; elsewhere, e.g. a log file or CI, print a line to
-    stderr at most every ``LINE_SECONDS`` of wall time), append a JSON line (step, time, dt, governing limit)."""
+    stderr at most every ``LINE_SECONDS`` of wall time), append a JSON line (step, time, dt, governing limit, wall seconds inside step() so far)."""
 
     LINE_SECONDS = 5.0
 
@@ -190,7 +190,8 @@ class ProgressTracker(Tracker):
             print(f"{self.name}: t = {t:.4g} of {self.t1:.4g} s ({100 * done:.0f} %), step {sim.n_steps}, "
                   f"{now - self.wall0:.0f} s wall", file=sys.stderr, flush=True)
             self.next_line = now + self.LINE_SECONDS
-        self.log.write(json.dumps({"step": sim.n_steps, "time": t, "dt": dt, "limit": sim.stats.limit}) + "\n")
+        self.log.write(json.dumps({"step": sim.n_steps, "time": t, "dt": dt, "limit": sim.stats.limit,
+                                   "step_seconds": round(sim.stats.step_seconds, 6)}) + "\n")
         self.log.flush()
         self.last = t
 

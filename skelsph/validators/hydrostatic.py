@@ -16,12 +16,21 @@ from skelsph.plotting import load_run, pyplot
 from .base import Validator, figure_for, register, wall_metrics
 
 
+def column_density(case_data: dict, eos):
+    """rho(p) of the exact column: the case's equation of state, or rho0 for an incompressible solver
+    (pressure_solver.type = 'dfsph': p = rho0 g (H - y) exactly)."""
+    if (case_data.get("pressure_solver") or {}).get("type") == "dfsph":
+        return lambda p: np.full_like(np.asarray(p, dtype=np.float64), eos.rest_density)
+    return eos.density
+
+
 @register
 class HydrostaticExact(Validator):
     """Fluid at rest in a walled tank: dp/dy = -rho(p) g, whose exact solution for the case's equation of
     state holding the mass rho0 H per unit floor area (H the fill height) is
     analytic.hydrostatic_pressure_compressible; for the ideal-gas EOS p = k (rho - rho0),
     p(y) = rho0 k ((1 + g H / k) exp(-g y / k) - 1), within rho0 g H (g H / 2k) of rho0 g (H - y).
+    With the incompressible solver (pressure_solver.type = 'dfsph') the exact column is rho0 g (H - y).
 
     Metrics (all pressures relative to rho0 g H, evaluated on the final state; speed over the
     observations after ``settle_time``):
@@ -62,7 +71,7 @@ class HydrostaticExact(Validator):
         p = state.pressure[state.fluid]
         rho0 = eos.rest_density
         scale = rho0 * g * self.H
-        exact = analytic.hydrostatic_pressure_compressible(y, self.H, rho0, g, eos.density)
+        exact = analytic.hydrostatic_pressure_compressible(y, self.H, rho0, g, column_density(self.case.data, eos))
         err = np.abs(p - exact) / scale
         interior = y < self.H - 2.0 * support
         bottom = y < self.case["sph"]["spacing"]
@@ -101,7 +110,7 @@ def hydrostatic_figure(runs: list[Path], out: Path) -> Path:
         eos_params = dict(case["fluid"]["eos"])
         eos = EQUATIONS_OF_STATE[eos_params.pop("type")](rest_density=rho0, **eos_params)
         yy = np.linspace(0.0, H, 200)
-        exact = analytic.hydrostatic_pressure_compressible(yy, H, rho0, g, eos.density)
+        exact = analytic.hydrostatic_pressure_compressible(yy, H, rho0, g, column_density(case, eos))
         ax.plot(exact / (rho0 * g * H), (H - yy) / H, "k-", lw=1.5, label="exact column of the case's EOS")
         ax.plot((H - yy) / H, (H - yy) / H, "k:", lw=1.0, label=r"incompressible $\rho_0 g (H - y)$")
         ax.invert_yaxis()

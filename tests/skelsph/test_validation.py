@@ -61,6 +61,15 @@ def test_dam_break_2d_against_martin_moyce(tmp_path):
 
 
 @pytest.mark.slow
+def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
+    """The incompressible solver (reference.dfsph) on the same scene and gates as dam_break_2d."""
+    r = run_and_check("dam_break_2d_dfsph", tmp_path,
+                      ["front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error"])
+    assert r["pressure_solver"]["solver"] == "dfsph" and r["pressure_solver"]["density_iterations_per_step"] >= 2
+    assert r["implementations"]["artificial_viscosity_monaghan1992"] == "numba"
+
+
+@pytest.mark.slow
 def test_hydrostatic_column_3d(tmp_path):
     run_and_check("hydrostatic_column_3d", tmp_path, ["pressure_l1", "max_speed", "wall_crossings"])
 

@@ -279,3 +279,24 @@ def test_labels_say_which_code_ran_each_effect():
         "numba (coverage, attraction, velocity force) + reference (confinement)"
     plain = load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.confinement_weight": 0.0})
     assert build(plain, "numba").implementations["skeletal_control"] == "numba"
+
+
+@pytest.mark.parametrize("name", ["hydrostatic_column_2d_dfsph", "dam_break_2d_dfsph"])
+def test_dfsph_steps_match_the_reference(name):
+    """The DFSPH solves (reference.dfsph) on the compiled operators of NumbaStepContext: one step to
+    rtol 1e-10, then 40 steps (each tens of Jacobi iterations, every one a function of the last) within
+    the many-step tolerance, with the same iteration counts."""
+    case = load_case(name, tier="coarse")
+    ref, var = build(case), build(case, "numba")
+    for steps, rtol in ((1, ONE_STEP_RTOL), (39, MANY_STEPS_RTOL)):
+        for _ in range(steps):
+            ref.step(case["time"]["end"])
+            var.step(case["time"]["end"])
+        for field, floor in (("position", 0.0), ("velocity", 1.0), ("density", 0.0), ("pressure", 1000.0)):
+            # a column at rest moves by round-off (1e-17 m/s) in its first step: speeds are compared on the
+            # scale of the flows (1 m/s; sqrt(g H) = 2.2 m/s), pressures on 1 kPa (rho0 g H = 4.9 kPa)
+            a, b = getattr(ref.state, field), getattr(var.state, field)
+            assert np.abs(a - b).max() <= rtol * max(np.abs(a).max(), floor), (field, steps)
+        assert ref.pressure_solver.total_iterations == var.pressure_solver.total_iterations
+        assert ref.pressure_solver.total_iterations_v == var.pressure_solver.total_iterations_v
+    assert var.pressure_solver.total_iterations > 40  # the solves iterated

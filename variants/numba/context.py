@@ -177,6 +177,58 @@ def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, 
     return c, normal, lap
 
 
+@njit_parallel
+def dfsph_factor_sums(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, kid, k, H):
+    """Per fluid row (reference.context.StepContext.dfsph_factor_sums, BK17 eq. 11):
+    |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 (kg^2/m^(2d+2)), and the neighbour count."""
+    n, d = len(offsets) - 1, len(length)
+    denominator = np.zeros(n)
+    counts = np.zeros(n)
+    for row in prange(len(rows)):
+        i = rows[row]
+        g0, g1, g2, square, count = 0.0, 0.0, 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            f = mass[j] * gradient_factor(kid, k, H, np.sqrt(d2))
+            a0, a1, a2 = f * r0, f * r1, f * r2
+            g0 += a0
+            g1 += a1
+            g2 += a2
+            if fluid[j]:
+                square += a0 * a0 + a1 * a1 + (a2 * a2 if d == 3 else 0.0)
+            count += 1.0
+        denominator[i] = g0 * g0 + g1 * g1 + (g2 * g2 if d == 3 else 0.0) + square
+        counts[i] = count
+    return denominator, counts
+
+
+@njit_parallel
+def stiffness_acceleration(offsets, nbr, x, wrap, length, support2, rows, mass, kr, kid, k, H):
+    """a_i = -sum_j m_j (k_i + k_j) grad W_ij, k = kappa / rho on every particle (BK17 eq. 9), fluid rows; m/s^2."""
+    n, d = len(offsets) - 1, len(length)
+    a = np.zeros((n, d))
+    for row in prange(len(rows)):
+        i = rows[row]
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            f = -mass[j] * (kr[i] + kr[j]) * gradient_factor(kid, k, H, np.sqrt(d2))
+            a0 += f * r0
+            a1 += f * r1
+            a2 += f * r2
+        a[i, 0] = a0
+        a[i, 1] = a1
+        if d == 3:
+            a[i, 2] = a2
+    return a
+
+
 @njit
 def max_fluid_norm(vectors, fluid):
     """max_i |vectors_i| over fluid rows (the reference's sum of squares, then the root of the largest)."""
@@ -306,3 +358,39 @@ class NumbaStepContext(StepContext):
         has = (~st.fluid) & (sum_w > 0.0)
         out[has] = 2.0 * st.velocity[has] - sum_v[has] / sum_w[has, None]
         return out
+
+    # ---- operators of reference.dfsph (formulas in reference.context) ---------------------------------
+    @cached_property
+    def dfsph_density(self):
+        self._mark("dfsph_density")
+        return summation_density(*self.lists.args, self.state.mass, *kernel_args(self.density_kernel))
+
+    @cached_property
+    def dfsph_factor_sums(self):
+        self._mark("dfsph_factors")
+        st = self.state
+        return dfsph_factor_sums(*self.lists.args, self.fluid_rows, st.fluid, st.mass, *kernel_args(self.density_kernel))
+
+    def velocity_divergence(self, velocity):
+        return density_rate(*self.lists.args, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity),
+                            *kernel_args(self.density_kernel))
+
+    def stiffness_acceleration(self, k):
+        return stiffness_acceleration(*self.lists.args, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
+                                      *kernel_args(self.density_kernel))
+
+    def dfsph_wall_pressure(self, fluid_pressure, body_force):
+        b, st = self.settings.boundary, self.state
+        if type(b) is not BoundaryAdami2012:
+            return super().dfsph_wall_pressure(fluid_pressure, body_force)
+        g = np.asarray(b.body_acceleration(st.time) if body_force else np.zeros(st.dim), dtype=np.float64)
+        if not hasattr(self, "_wall_rows"):
+            self._wall_rows = np.flatnonzero(~st.fluid)
+        sum_w, sum_p, _ = adami_wall_sums(*self.lists.args, self._wall_rows, st.fluid, self.dfsph_density,
+                                          fluid_pressure, st.velocity, g, *kernel_args(self.density_kernel))
+        p = fluid_pressure.copy()
+        wall = ~st.fluid
+        has = wall & (sum_w > 0.0)
+        p[wall] = 0.0
+        p[has] = sum_p[has] / sum_w[has]  # Adami eq. 27 (walls not accelerated)
+        return p

@@ -1,0 +1,326 @@
+"""Divergence-free SPH (DFSPH): an incompressible pressure solver in place of the equation of state.
+
+Bender & Koschier 2015 (Proc. SCA, doi:10.1145/2786784.2786796) and 2017 (IEEE TVCG 23(3):1193,
+doi:10.1109/TVCG.2016.2578335), "BK17" below. A case selects it with ``[pressure_solver] type = "dfsph"``
+and then declares no pressure effect: the pressure is what keeps the density at rho0 and the velocity
+field divergence-free, found by two Jacobi-like solves per step. The order of one step is SPlisHSPlasH's
+(TimeStepDFSPH::step), the paper's Algorithm 1 with its divergence solve moved from the end of a step
+to the start of the next, so one set of neighbours serves the whole step (they see the same positions):
+
+    rho_i, alpha_i  at x^n                                   (summation density, eq. 11)
+    correct_divergence_error(v^n)                            BK17 Algorithm 2: D rho / Dt -> 0
+    a^adv = sum of the declared effects at (x^n, v)          gravity, viscosity, surface tension, control
+    dt    = min(C_cfl d / |v|max, the effects' limits, force limit, max_dt)   (BK17 §4.1: C_cfl = 0.4)
+    v*    = v + dt a^adv
+    correct_density_error(v*)                                BK17 Algorithm 3: rho* -> rho0
+    x^{n+1} = x^n + dt v*,  v^{n+1} = v*
+
+Units: SI. The stiffness kappa = p / rho (m^2/s^2) is the unknown; its pressure acceleration is the
+symmetric SPH gradient (BK17 eq. 9, Monaghan's form with p / rho^2 = kappa / rho)
+
+    a^p_i(kappa) = - sum_j m_j (kappa_i / rho_i + kappa_j / rho_j) grad W_ij
+
+over fluid and wall neighbours j. A wall particle's kappa_w = p_w / rho0 comes from the wall model: Adami
+et al. 2012 eq. 27 (reference.boundaries), the extrapolation of the fluid's p = rho kappa with its
+body-force term in the density solve (the hydrostatic pressure lives there) and without it in the
+divergence solve, rho_w = rho0 and p_w >= 0. (SPlisHSPlasH's DFSPH instead pushes from a wall particle
+with the fluid particle's own kappa_i / rho_i only, Akinci et al. 2012: measured here, that left the first
+fluid layer of the hydrostatic column at 2.5 times rho0 g (H - y).) The factor below treats the walls as
+fixed (kappa_w not a function of kappa_i); the relaxation absorbs the difference.
+
+Stiffness factor (BK17 eq. 11; the density change of particle i under its own kappa_i, solved for kappa_i):
+
+    alpha_i = rho_i / ( |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 )     (m^(d+2)/kg)
+
+(0 where the denominator is 0: a particle without neighbours). Density solve (BK17 Algorithm 3,
+eq. 12), each iteration:
+
+    rho*_i   = rho_i + dt sum_j m_j (v*_i - v*_j) . grad W_ij          predicted density, kg/m^3
+    kappa_i <- max(kappa_i + omega (rho*_i - rho0) alpha_i / dt^2, 0)   pressure >= 0 (free surface)
+    v*_i     = v0_i + dt a^p_i(kappa)                                  v0 = v* before any pressure
+
+until the mean over the fluid of max(rho*_i - rho0, 0) is <= eta rho0 and at least ``min_iterations``
+were made. Divergence solve (BK17 Algorithm 2), each iteration, with D rho_i / Dt = sum_j m_j
+(v_i - v_j) . grad W_ij:
+
+    kappa^v_i <- max(kappa^v_i + omega (D rho_i / Dt) alpha_i / dt, 0)
+
+until the mean of max(D rho_i / Dt, 0) dt is <= eta_v rho0 (at least one iteration); a particle with
+fewer neighbours than ``deficiency_fraction`` of the full-support lattice count takes no divergence
+pressure (SPlisHSPlasH: fewer than 7 neighbours in 2D, 20 in 3D, of about 12.6 and 33.5 within its
+support of two particle diameters, i.e. 0.55 and 0.6: surface particles are not pulled together).
+
+The iteration is Jacobi's on A kappa = b, whose diagonal is 1 / alpha_i, relaxed by omega. It converges
+only while omega lambda_max < 2, lambda_max the largest eigenvalue of diag(alpha) A. BK17 as printed has
+omega = 1; SPlisHSPlasH's current TimeStepDFSPH uses omega = 0.5 (its pressureSolveIteration). Measured
+on the hydrostatic column's first state (H/dx = 25, walls included): lambda_max = 2.22 with the cubic
+spline at 2 dx (SPlisHSPlasH's neighbourhood: omega = 1 diverges, 0.5 converges), 3.74 at 3 dx, 5.57 with
+Wendland C2 at 4 dx (0.5 diverged: kappa 3e9 after 100 iterations). So by default omega = 1 / lambda_max
+of the perfect lattice (``jacobi_lambda_max``): on the lattice, with G(k) = sum_j m grad W_ij
+sin(k . x_ij), the mode e^{ik.x} has eigenvalue |G(k)|^2 / sum_j |m grad W_ij|^2, maximised over the
+Brillouin zone (2.15 and 5.67 for the two kernels above, within 3 % of the measured values; in 3D 2.82
+for the cubic spline at 2 dx, 14.3 for Wendland C2 at 4 dx, whose omega = 0.07 makes the solves slow).
+The unknown is the total kappa of the step, clamped at 0 (a negative pressure would hold surface
+particles together): with that form the warm start is a plain initial value, the previous step's
+kappa (BK17 §4.3: the previous solution is the initial guess; kappa = p / rho does not depend on dt)
+and an iteration may lower it again. The warm start takes half of it (``warm_start = 0.5``, SPlisHSPlasH):
+with the whole of it (BK17), the modes of kappa that change no density (the smallest eigenvalue of
+diag(alpha) A was 2e-5) never decay, and on the hydrostatic column they kept the fluid's RMS speed at
+0.09 m/s (0.004 m/s with 0.5). Thresholds: SPlisHSPlasH's defaults, eta = 0.01 % and
+eta_v = 0.1 % of rho0 (BK17 §6 uses errors of the same order), at most 100 iterations each.
+
+The pressure written to the state is p_i = rho_i (kappa_i + kappa^v_i), what acted over the step.
+"""
+
+from __future__ import annotations
+
+import math
+from time import perf_counter
+
+import numpy as np
+
+from .params import Param, positive
+from .smoothing_kernels import lattice_neighbours
+
+PARAMETERS = {
+    "type": Param("str", "weakly_compressible", doc="weakly_compressible (an equation of state and a pressure "
+                  "effect) or dfsph (this module)", choices=("weakly_compressible", "dfsph")),
+    "density_error": Param("float", 0.01, "%", "eta: mean compression of the density solve, percent of rho0",
+                           check=positive),
+    "divergence_error": Param("float", 0.1, "%", "eta_v: mean D rho/Dt dt of the divergence solve, percent "
+                              "of rho0", check=positive),
+    "min_iterations": Param("int", 2, doc="density solve: at least this many iterations (BK17 Algorithm 3)",
+                            check=lambda v: None if v >= 1 else "must be >= 1"),
+    "max_iterations": Param("int", 100, doc="density solve: at most this many", check=positive),
+    "max_iterations_divergence": Param("int", 100, doc="divergence solve: at most this many", check=positive),
+    "divergence_solve": Param("bool", True, doc="run the divergence solve (BK17 Algorithm 2)"),
+    "relaxation": Param("float", 0.0, doc="omega of the kappa updates (1: BK17 as printed; SPlisHSPlasH 0.5; "
+                        "0: 1 / lambda_max of the kernel's lattice, see the module doc)",
+                        check=lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"),
+    "warm_start": Param("float", 0.5, doc="each solve starts from this fraction of the previous step's kappa "
+                        "(BK17 §4.3: 1; SPlisHSPlasH 0.5; 0: from zero)",
+                        check=lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"),
+    "cfl_number": Param("float", 0.4, doc="dt <= C d / |v|max, d the particle spacing (BK17 §4.1)", check=positive),
+    "deficiency_fraction": Param("float", 0.55, doc="no divergence pressure below this fraction of the lattice "
+                                 "neighbour count (SPlisHSPlasH)",
+                                 check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)"),
+}
+
+
+def jacobi_lambda_max(density_kernel, spacing: float, dim: int, samples: int = 48) -> float:
+    """Largest eigenvalue of diag(alpha) A on the perfect lattice (see the module doc): the maximum over
+    wave vectors k in [0, pi/dx]^d (``samples`` per axis; the symbol is even in each component) of
+    |sum_j grad W_ij sin(k . x_ij)|^2 / sum_j |grad W_ij|^2 (the equal masses cancel). Dimensionless."""
+    x_ij, _, grad = lattice_neighbours(density_kernel, spacing, dim)
+    axis = np.linspace(0.0, np.pi / spacing, samples)
+    k = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)  # (K, d)
+    g = np.sin(k @ x_ij.T) @ grad  # (K, d): G(k) without the mass
+    return float((g**2).sum(axis=1).max() / (grad**2).sum())
+
+
+def lattice_neighbour_count(density_kernel, spacing: float, dim: int) -> int:
+    """Neighbours within the support of a particle inside the perfect lattice (self excluded)."""
+    return len(lattice_neighbours(density_kernel, spacing, dim)[1])
+
+
+class DivergenceFreeSPH:
+    """The solver's settings and its own state between steps (the warm-start kappas, iteration counts).
+
+    ``step(sim, t_limit)`` is the simulation's integrator when the case selects DFSPH. The pair sums
+    it needs are operators of the step context (``StepContext.dfsph_density``, ``dfsph_factor_sums``,
+    ``velocity_divergence``, ``stiffness_acceleration``), so a variant's context compiles them and this
+    iteration logic is the same in every variant."""
+
+    name = "dfsph"
+
+    def __init__(self, params: dict, rest_density: float, spacing: float, density_kernel, dim: int):
+        self.rest_density = float(rest_density)  # rho0, kg/m^3
+        self.spacing = float(spacing)  # d of the CFL rule, m
+        self.eta = params["density_error"] / 100.0
+        self.eta_v = params["divergence_error"] / 100.0
+        self.min_iterations = params["min_iterations"]
+        self.max_iterations = params["max_iterations"]
+        self.max_iterations_v = params["max_iterations_divergence"]
+        self.divergence_solve = params["divergence_solve"]
+        self.warm_start = params["warm_start"]
+        self.omega = params["relaxation"] or 1.0 / jacobi_lambda_max(density_kernel, spacing, dim)
+        self.cfl_number = params["cfl_number"]
+        self.min_neighbours = params["deficiency_fraction"] * lattice_neighbour_count(density_kernel, spacing, dim)
+        self.alpha = None  # (n,) this step's stiffness factors, m^(d+2)/kg
+        self.kappa = None  # (n,) density solve's stiffness of the last step, m^2/s^2
+        self.kappa_v = None  # (n,) divergence solve's
+        self.iterations = 0  # of the last step's density solve
+        self.iterations_v = 0
+        self.total_iterations = 0  # over the run
+        self.total_iterations_v = 0
+        self.steps = 0
+        self.last_density_error = 0.0  # mean compression the last density solve left, fraction of rho0
+        self.last_divergence_error = 0.0
+        self.last_dt = 0.0  # the step taken last, s: the divergence solve at the next step's start uses it
+
+    # -- the pieces of one step -------------------------------------------------------------------
+    def factors(self, ctx) -> np.ndarray:
+        """alpha_i (BK17 eq. 11) on fluid rows, 0 on walls and where the denominator vanishes; m^(d+2)/kg."""
+        denominator, _ = ctx.dfsph_factor_sums
+        rho = ctx.dfsph_density
+        alpha = np.zeros_like(rho)
+        ok = ctx.state.fluid & (denominator > 0.0)
+        alpha[ok] = rho[ok] / denominator[ok]
+        return alpha
+
+    def pressure_acceleration(self, ctx, kappa: np.ndarray, body_force: bool) -> np.ndarray:
+        """a^p (m/s^2) of the stiffness ``kappa`` (fluid rows): fluid k = kappa / rho; walls k = p_w / rho0^2
+        with p_w >= 0 the wall model's extrapolation of the fluid pressure p = rho kappa (Adami eq. 27,
+        with its body-force term when ``body_force``; rho_w = rho0, the incompressible EOS^-1)."""
+        rho = ctx.dfsph_density
+        fluid = ctx.state.fluid
+        k = np.where(fluid, kappa / rho, 0.0)
+        if not np.all(fluid) and ctx.settings.boundary is not None:
+            p_wall = ctx.dfsph_wall_pressure(np.where(fluid, rho * kappa, 0.0), body_force)
+            k = np.where(fluid, k, np.maximum(p_wall, 0.0) / self.rest_density**2)
+        return ctx.stiffness_acceleration(k)
+
+    def _solve(self, ctx, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
+        """The relaxed Jacobi loop shared by both solves, on ``ctx.state.velocity`` (in place): with v0 the
+        velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v)`` returns (the source
+        term s_i whose update is kappa_i += omega s_i alpha_i, the mean error). Returns (kappa, iterations,
+        error)."""
+        st = ctx.state
+        alpha = self.alpha
+        v0 = st.velocity.copy()
+        iterations = 0
+        while True:
+            v = v0 + dt * self.pressure_acceleration(ctx, kappa, body_force) if np.any(kappa) else v0
+            source, error = residual(v)
+            if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
+                break
+            kappa = np.where(active, np.maximum(kappa + self.omega * source * alpha, 0.0), 0.0)
+            iterations += 1
+        st.velocity[:] = v
+        return kappa, iterations, error
+
+    def correct_divergence(self, ctx, dt: float) -> None:
+        """BK17 Algorithm 2 on ``ctx.state.velocity`` (in place), dt the previous step (the paper's)."""
+        st = ctx.state
+        fluid = st.fluid
+        n_fluid = max(int(fluid.sum()), 1)
+        _, counts = ctx.dfsph_factor_sums
+        active = fluid & (counts >= self.min_neighbours)
+        kappa_v = np.zeros(st.n) if self.kappa_v is None else np.where(active, self.warm_start * self.kappa_v, 0.0)
+
+        def residual(v):
+            rate = ctx.velocity_divergence(v)  # D rho_i / Dt, kg/m^3/s
+            return rate / dt, float(np.maximum(rate[fluid], 0.0).sum()) * dt / n_fluid
+
+        kappa_v, iterations, error = self._solve(ctx, kappa_v, active, False, dt, residual,
+                                                 self.eta_v * self.rest_density, 1, self.max_iterations_v)
+        self.kappa_v, self.iterations_v = kappa_v, iterations
+        self.total_iterations_v += iterations
+        self.last_divergence_error = error / self.rest_density
+
+    def correct_density(self, ctx, dt: float) -> None:
+        """BK17 Algorithm 3 on ``ctx.state.velocity`` = v* (in place)."""
+        st = ctx.state
+        fluid = st.fluid
+        n_fluid = max(int(fluid.sum()), 1)
+        rho, rho0 = ctx.dfsph_density, self.rest_density
+        kappa = np.zeros(st.n) if self.kappa is None else np.where(fluid, self.warm_start * self.kappa, 0.0)
+
+        def residual(v):
+            rho_star = rho + dt * ctx.velocity_divergence(v)  # eq. 12
+            return (rho_star - rho0) / dt**2, float(np.maximum(rho_star[fluid] - rho0, 0.0).sum()) / n_fluid
+
+        kappa, iterations, error = self._solve(ctx, kappa, fluid, True, dt, residual, self.eta * rho0,
+                                               self.min_iterations, self.max_iterations)
+        self.kappa, self.iterations = kappa, iterations
+        self.total_iterations += iterations
+        self.last_density_error = error / rho0
+
+    def time_step(self, ctx, effects, acceleration, time_settings, seconds) -> tuple[float, str]:
+        """(dt, governing limit): the CFL rule dt <= C d / |v|max (BK17 §4.1) with the effects' own limits,
+        the force limit and max_dt of reference.timestep; fixed steps as the case says."""
+        from .timestep import NoTimeStepLimit, time_step_limits
+
+        if time_settings["step"] == "fixed":
+            return time_settings["dt"], "fixed"
+        limits = time_step_limits(ctx, effects, acceleration, time_settings, seconds)
+        vmax = ctx.max_fluid_speed
+        if vmax > 0.0:
+            limits["cfl_dfsph"] = self.cfl_number * self.spacing / vmax
+        if not limits:
+            raise NoTimeStepLimit("DFSPH adaptive time step: the fluid is at rest and no force acts; "
+                                  "set time.max_dt")
+        name = min(limits, key=limits.get)
+        return limits[name], name
+
+    # -- one step (the simulation's integrator) -----------------------------------------------------
+    def step(self, sim, t_limit: float) -> float:
+        from .integrate import _scalar, _shift, evaluate_accelerations
+
+        state = sim.state
+        ctx = sim.context_class(state, sim.settings)
+        t0 = perf_counter()
+        self.alpha = self.factors(ctx)
+        if self.divergence_solve:
+            self.correct_divergence(ctx, self.last_dt or self._first_dt(sim))
+        seconds = perf_counter() - t0
+        a, ctx = evaluate_accelerations(sim, state, ctx)
+        dt, sim.stats.limit = self.time_step(ctx, sim.effects, a, sim.time_settings, sim.stats.effect_seconds)
+        sim.stats.dt_chosen = dt
+        dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
+        state.velocity += dt * a  # v* (a is zero on walls)
+        t0 = perf_counter()
+        self.correct_density(ctx, dt)
+        seconds += perf_counter() - t0  # the step profile's share of the solves (factors, both solves)
+        sim.stats.effect_seconds[self.name] = sim.stats.effect_seconds.get(self.name, 0.0) + seconds
+        _scalar(sim, ctx, dt)
+        state.density = ctx.dfsph_density.copy()
+        state.density[~state.fluid] = ctx.density[~state.fluid]  # the wall model's, as without the solver
+        state.pressure = np.where(state.fluid, state.density * (self.kappa + (self.kappa_v if self.kappa_v is not None
+                                                                             else 0.0)), ctx.pressure)
+        state.position += dt * state.velocity
+        _shift(sim, ctx, state.velocity)
+        state.time += dt
+        self.steps += 1
+        self.last_dt = dt
+        return dt
+
+    def _first_dt(self, sim) -> float:
+        """The first divergence solve's dt (no step taken yet): the case's max_dt or fixed dt, else the CFL
+        length over the speed (any dt works for a fluid at rest, where D rho/Dt = 0)."""
+        ts = sim.time_settings
+        if ts["step"] == "fixed":
+            return ts["dt"]
+        if math.isfinite(ts["max_dt"]):
+            return ts["max_dt"]
+        vmax = float(np.sqrt((sim.state.velocity[sim.state.fluid] ** 2).sum(axis=1)).max(initial=0.0))
+        return self.cfl_number * self.spacing / vmax if vmax > 0 else 1e-3
+
+    # -- checkpoints ----------------------------------------------------------------------------------
+    _COUNTERS = ("iterations", "iterations_v", "total_iterations", "total_iterations_v", "steps",
+                 "last_density_error", "last_divergence_error", "last_dt")
+
+    def state_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self._COUNTERS}
+        for k in ("kappa", "kappa_v"):
+            v = getattr(self, k)
+            if v is not None:
+                d[k] = v.copy()
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        for k in self._COUNTERS:
+            setattr(self, k, d[k])
+        self.kappa = np.array(d["kappa"]) if "kappa" in d else None
+        self.kappa_v = np.array(d["kappa_v"]) if "kappa_v" in d else None
+
+    def summary(self) -> dict:
+        """Iteration counts for metrics.json."""
+        steps = max(self.steps, 1)
+        return {"solver": "dfsph", "steps": self.steps,
+                "density_iterations_total": self.total_iterations,
+                "divergence_iterations_total": self.total_iterations_v,
+                "density_iterations_per_step": self.total_iterations / steps,
+                "divergence_iterations_per_step": self.total_iterations_v / steps,
+                "density_error_last": self.last_density_error,
+                "divergence_error_last": self.last_divergence_error}

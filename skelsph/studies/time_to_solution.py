@@ -1,0 +1,98 @@
+"""Time to solution: wall seconds to T = t sqrt(2 g / a) = 5 on the Martin & Moyce dam break, per solver,
+with each run's front error against the experiment beside its time (issue: what accuracy costs in time).
+
+Each configuration is a whole run as a user makes it (``skelsph.run.run_case``, numba, no frames):
+building the particles, every step from rest to T = 5 with its neighbour-list rebuilds and its
+observations, and the validation. Excluded, and said so in the record: numba's compilation (a warm-up
+run of a few steps first; a user pays it once per checkout, cached). The step rate is reported over the
+whole run and over its first 5 % of steps, so a rate that falls as the fluid mixes shows.
+
+Solvers on the same scene and neighbourhood (cubic spline, support 2 spacings, SPlisHSPlasH's):
+  wcsph  dam_break_2d / dam_break_3d: ideal-gas EOS, Monaghan pressure, artificial viscosity, Adami walls
+  dfsph  dam_break_2d_dfsph (reference.dfsph): the same scene, effects and walls, the incompressible solver
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from skelsph.case import load_case
+from skelsph.studies.throughput import A
+
+CUBIC_2DX = {"sph.support_factor": 2.0, "sph.density_kernel": "cubic_spline",
+             "effects.artificial_viscosity_monaghan1992.kernel": "cubic_spline", "boundary.layers": 2}
+SOLVERS = {
+    "wcsph": {2: ("dam_break_2d", {"effects.pressure_monaghan1992.kernel": "cubic_spline"}),
+              3: ("dam_break_3d", {"effects.pressure_monaghan1992.kernel": "cubic_spline"})},
+    "dfsph": {2: ("dam_break_2d_dfsph", {}), 3: ("dam_break_3d_dfsph", {})},
+}
+# scenes: (dimension, spacing); the issue's sizes (~50k in 2D, ~30k in 3D) and smaller ones for a 2-core check
+SCENES = {"2d_50k": (2, A / 158.75), "3d_30k": (3, A / 24.6), "2d_13k": (2, A / 80), "2d_3k": (2, A / 40),
+          "3d_4k": (3, A / 12.5)}
+
+
+def configuration(solver: str, scene: str, overrides: dict | None = None):
+    """The case of ``solver`` on ``scene`` (cubic spline at 2 spacings, no frames)."""
+    dim, spacing = SCENES[scene]
+    name, own = SOLVERS[solver][dim]
+    return load_case(name, tier=None, overrides={**CUBIC_2DX, **own, "sph.spacing": spacing, **(overrides or {})})
+
+
+def time_to_solution(solver: str, scene: str, threads: int, out: Path, overrides: dict | None = None) -> dict:
+    """One run to T = 5: its record (wall seconds, steps, rates, front errors, iteration counts)."""
+    from skelsph.run import run_case
+
+    case = configuration(solver, scene, overrides)
+    run_case(case, out / "warm-up", variant="numba", frames=False, progress=False, max_steps=3, threads=threads)
+    t0 = time.perf_counter()
+    result = run_case(case, out / f"{solver}-{scene}-{threads}t", variant="numba", frames=False, progress=False,
+                      threads=threads)
+    total = time.perf_counter() - t0
+    m = result["metrics"]
+    progress = [json.loads(line) for line in (out / f"{solver}-{scene}-{threads}t" / "progress.jsonl").open()]
+    record = {
+        "solver": solver, "scene": scene, "threads": threads, "n_fluid": result["n_fluid"],
+        "steps": result["n_steps"], "wall_seconds": total, "stepping_seconds": result["wall_seconds"],
+        "setup_seconds": result["setup_seconds"],
+        "fluid_particle_steps_per_second": result["particle_steps_per_second"],
+        "early_rate": _early_rate(progress, result["n_fluid"]),
+        "front_mean_abs_dz": m["front_mean_abs_dz"]["value"], "front_max_abs_dz": m["front_max_abs_dz"]["value"],
+        "front_speed_rel_error": m["front_speed_rel_error"]["value"],
+        "front_gates_passed": all(m[k]["passed"] is not False for k in
+                                  ("front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error")),
+        "pressure_solver": result.get("pressure_solver"),
+        "excluded": "numba compilation (a 3-step warm-up run before the timed run)",
+    }
+    return record
+
+
+def _early_rate(progress: list[dict], n_fluid: int) -> float | None:
+    """Fluid-particle-steps per second inside step() over the first 5 % of the steps (progress.jsonl: a line
+    every 20 steps; from the first line, so the first list build is outside)."""
+    rows = [p for p in progress if "step_seconds" in p]
+    if len(rows) < 3:
+        return None
+    early = [p for p in rows if p["step"] <= 0.05 * rows[-1]["step"]]
+    first, end = rows[0], (early[-1] if len(early) >= 2 else rows[1])
+    if end["step_seconds"] <= first["step_seconds"]:
+        return None
+    return n_fluid * (end["step"] - first["step"]) / (end["step_seconds"] - first["step_seconds"])
+
+
+def table(records: list[dict]) -> str:
+    """Markdown table of the records."""
+    lines = ["| solver | scene | threads | fluid | steps | wall s | rate (whole) | rate (first 5 %) | "
+             "front mean abs dZ | speed error | front gates | iterations / step (density, divergence) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        ps = r.get("pressure_solver") or {}
+        its = (f"{ps['density_iterations_per_step']:.1f}, {ps['divergence_iterations_per_step']:.1f}"
+               if ps else "-")
+        early = f"{r['early_rate']:.3g}" if r["early_rate"] else "-"
+        lines.append(f"| {r['solver']} | {r['scene']} | {r['threads']} | {r['n_fluid']} | {r['steps']} | "
+                     f"{r['wall_seconds']:.1f} | {r['fluid_particle_steps_per_second']:.3g} | {early} | "
+                     f"{r['front_mean_abs_dz']:.3f} | {100 * r['front_speed_rel_error']:.1f} % | "
+                     f"{'pass' if r['front_gates_passed'] else 'FAIL'} | {its} |")
+    return "\n".join(lines)

@@ -1,0 +1,135 @@
+"""DFSPH (reference.dfsph): its stiffness factor is the exact diagonal of the solve, its relaxation keeps
+the Jacobi iteration inside its stability bound, its two solves remove compression and divergence, and
+a case that asks for it is checked (no pressure effect, its own scheme, the summation density)."""
+
+import numpy as np
+import pytest
+
+from reference.dfsph import jacobi_lambda_max
+from reference.params import CaseError
+from reference.smoothing_kernels import make_kernel
+from skelsph.build import build
+from skelsph.case import load_case
+
+CASE = "hydrostatic_column_2d_dfsph"
+
+
+def _system(case_overrides=None):
+    """The hydrostatic column's first state: its simulation, context, and the matrix A of the density
+    solve on the fluid rows (A kappa = the density change, per dt^2, under the pressure of kappa;
+    walls held at kappa = 0, i.e. body_force off and no wall pressure)."""
+    sim = build(load_case(CASE, overrides=case_overrides or {}))
+    ctx = sim.context_class(sim.state, sim.settings)
+    fluid = np.flatnonzero(sim.state.fluid)
+    rho = ctx.dfsph_density
+    columns = []
+    for i in fluid:
+        k = np.zeros(sim.state.n)
+        k[i] = 1.0 / rho[i]
+        columns.append(-ctx.velocity_divergence(ctx.stiffness_acceleration(k))[fluid])  # dt = 1
+    return sim, ctx, np.array(columns).T, fluid
+
+
+def test_alpha_is_the_inverse_diagonal_and_the_lattice_bound_holds():
+    sim, ctx, A, fluid = _system()
+    alpha = sim.pressure_solver.factors(ctx)[fluid]
+    assert np.allclose(np.diag(A) * alpha, 1.0, rtol=1e-12)  # BK17 eq. 11: the solve's own diagonal
+    lam = np.linalg.eigvals(A * alpha[:, None]).real.max()
+    bound = jacobi_lambda_max(make_kernel("wendland_c2", 0.08, 2), 0.02, 2)
+    assert lam == pytest.approx(bound, rel=0.03)  # walls and the free surface move it by 2 %
+    omega = sim.pressure_solver.omega
+    assert omega == pytest.approx(1.0 / bound) and omega * lam < 2.0  # Jacobi's stability bound
+    assert 1.0 * lam > 2.0  # omega = 1 (BK17 as printed) would diverge with this kernel
+
+
+def test_lattice_bound_of_splishsplash_neighbourhood():
+    # cubic spline at 2 spacings (SPlisHSPlasH's): 2.15 in 2D, 2.82 in 3D, so its omega = 0.5 converges
+    assert jacobi_lambda_max(make_kernel("cubic_spline", 0.04, 2), 0.02, 2) == pytest.approx(2.149, abs=0.01)
+    assert jacobi_lambda_max(make_kernel("cubic_spline", 0.04, 3), 0.02, 3) == pytest.approx(2.820, abs=0.01)
+
+
+def _compressing(sim, speed=0.3, seed=0):
+    st = sim.state
+    rng = np.random.default_rng(seed)
+    f = st.fluid
+    st.velocity[f] = rng.normal(0.0, 0.2 * speed, (f.sum(), 2)) + np.array([0.0, -speed])
+    return st
+
+
+def test_density_solve_removes_the_compression():
+    sim = build(load_case(CASE, overrides={"pressure_solver.density_error": 0.001,
+                                           "pressure_solver.max_iterations": 3000}))
+    st = _compressing(sim)
+    ctx = sim.context_class(st, sim.settings)
+    solver = sim.pressure_solver
+    solver.alpha = solver.factors(ctx)
+    dt, rho0 = 0.005, 1000.0
+    f = st.fluid
+    before = np.maximum(ctx.dfsph_density + dt * ctx.velocity_divergence(st.velocity) - rho0, 0.0)[f].mean()
+    solver.correct_density(ctx, dt)
+    after = np.maximum(ctx.dfsph_density + dt * ctx.velocity_divergence(st.velocity) - rho0, 0.0)[f].mean()
+    assert before > 1.0  # kg/m^3: the falling fluid compresses against the floor
+    assert after <= 1e-5 * rho0 and solver.iterations < 3000
+    assert np.all(solver.kappa >= 0.0)  # no tension
+    # the pressure that stopped it pushes up: the mean vertical velocity rose from -0.3 m/s
+    assert st.velocity[f, 1].mean() > -0.3 + 0.05
+
+
+def test_divergence_solve_removes_the_divergence():
+    sim = build(load_case(CASE, overrides={"pressure_solver.divergence_error": 0.01,
+                                           "pressure_solver.max_iterations_divergence": 3000}))
+    st = _compressing(sim)
+    ctx = sim.context_class(st, sim.settings)
+    solver = sim.pressure_solver
+    solver.alpha = solver.factors(ctx)
+    dt = 0.005
+    f = st.fluid
+    before = np.maximum(ctx.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
+    solver.correct_divergence(ctx, dt)
+    after = np.maximum(ctx.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
+    assert before > 1.0 and after <= 1e-4 * 1000.0
+
+
+def test_a_solve_with_the_wrong_sign_does_not_converge():
+    # deliberately wrong physics: a solver whose kappa pulls instead of pushes leaves the compression
+    sim = build(load_case(CASE, overrides={"pressure_solver.max_iterations": 200}))
+    st = _compressing(sim)
+    ctx = sim.context_class(st, sim.settings)
+    solver = sim.pressure_solver
+    solver.alpha = -solver.factors(ctx)
+    solver.correct_density(ctx, 0.005)
+    assert solver.iterations == 200 and solver.last_density_error > 1e-3
+
+
+@pytest.mark.parametrize("overrides,key", [
+    ({"time.integrator": "leapfrog_kdk"}, "time.integrator"),
+    ({"sph.density": "continuity"}, "sph.density"),
+])
+def test_a_dfsph_case_is_checked(overrides, key):
+    with pytest.raises(CaseError) as err:
+        load_case(CASE, overrides=overrides)
+    assert err.value.key == key
+
+
+def test_dfsph_refuses_a_pressure_effect():
+    with pytest.raises(CaseError, match="computes the pressure itself") as err:
+        load_case("hydrostatic_column_2d", overrides={"pressure_solver.type": "dfsph", "sph.density": "summation"})
+    assert err.value.key == "effects.pressure_monaghan1992"
+    with pytest.raises(CaseError) as err:
+        load_case(CASE, overrides={"pressure_solver.relaxation": 1.5})
+    assert err.value.key == "pressure_solver.relaxation"
+
+
+def test_checkpoint_round_trip_keeps_the_warm_start():
+    case = load_case("dam_break_2d_dfsph")
+    a = build(case)
+    for _ in range(5):
+        a.step(1.0)
+    saved = a.state_dict()
+    b = build(case)
+    b.load_state_dict(saved)
+    for _ in range(3):
+        a.step(1.0)
+        b.step(1.0)
+    assert np.array_equal(a.state.position, b.state.position)
+    assert a.pressure_solver.total_iterations == b.pressure_solver.total_iterations

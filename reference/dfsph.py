@@ -39,13 +39,15 @@ eq. 12), each iteration:
     kappa_i <- max(kappa_i + omega (rho*_i - rho0) alpha_i / dt^2, 0)   pressure >= 0 (free surface)
     v*_i     = v0_i + dt a^p_i(kappa)                                  v0 = v* before any pressure
 
-until the mean over the fluid of max(rho*_i - rho0, 0) is <= eta rho0 and at least ``min_iterations``
-were made. Divergence solve (BK17 Algorithm 2), each iteration, with D rho_i / Dt = sum_j m_j
+until the mean complementarity error over the fluid (``complementarity_error``: |rho*_i - rho0| where
+kappa_i > 0, max(rho*_i - rho0, 0) elsewhere; BK17 counts only the compression) is <= eta rho0 and at
+least ``min_iterations`` were made. Divergence solve (BK17 Algorithm 2), each iteration, with D rho_i / Dt = sum_j m_j
 (v_i - v_j) . grad W_ij:
 
     kappa^v_i <- max(kappa^v_i + omega (D rho_i / Dt) alpha_i / dt, 0)
 
-until the mean of max(D rho_i / Dt, 0) dt is <= eta_v rho0 (at least one iteration); a particle with
+until the mean complementarity error of D rho_i / Dt, times dt, is <= eta_v rho0 (at least one
+iteration); a particle with
 fewer neighbours than ``deficiency_fraction`` of the full-support lattice count takes no divergence
 pressure (SPlisHSPlasH: fewer than 7 neighbours in 2D, 20 in 3D, of about 12.6 and 33.5 within its
 support of two particle diameters, i.e. 0.55 and 0.6: surface particles are not pulled together).
@@ -105,6 +107,18 @@ PARAMETERS = {
                                  "neighbour count (SPlisHSPlasH)",
                                  check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)"),
 }
+
+
+def complementarity_error(excess: np.ndarray, kappa: np.ndarray) -> float:
+    """Mean residual of the complementarity conditions kappa >= 0, excess <= 0, kappa excess = 0 (units of
+    ``excess``): a particle under pressure (kappa > 0) must sit at rho0 exactly, so its excess counts with
+    either sign; one without may be below rho0 (a free surface, a splash) and counts only when compressed.
+    BK17 and SPlisHSPlasH count only the compression, so an over-pressure left by the warm start, which
+    expands the fluid, ends the loop unseen: measured on the 2D dam break at a/80 (cubic spline, 2 dx)
+    the fluid then expanded to 0.998 rho0 and its front ran 59 % fast."""
+    if len(excess) == 0:
+        return 0.0
+    return float(np.where(kappa > 0.0, np.abs(excess), np.maximum(excess, 0.0)).mean())
 
 
 def jacobi_lambda_max(density_kernel, spacing: float, dim: int, samples: int = 48) -> float:
@@ -191,7 +205,7 @@ class DivergenceFreeSPH:
         iterations = 0
         while True:
             v = v0 + dt * self.pressure_acceleration(ctx, kappa, body_force) if np.any(kappa) else v0
-            source, error = residual(v)
+            source, error = residual(v, kappa)
             if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
                 break
             kappa = np.where(active, np.maximum(kappa + self.omega * source * alpha, 0.0), 0.0)
@@ -208,9 +222,9 @@ class DivergenceFreeSPH:
         active = fluid & (counts >= self.min_neighbours)
         kappa_v = np.zeros(st.n) if self.kappa_v is None else np.where(active, self.warm_start * self.kappa_v, 0.0)
 
-        def residual(v):
+        def residual(v, kappa_v):
             rate = ctx.velocity_divergence(v)  # D rho_i / Dt, kg/m^3/s
-            return rate / dt, float(np.maximum(rate[fluid], 0.0).sum()) * dt / n_fluid
+            return rate / dt, complementarity_error(rate[active], kappa_v[active]) * dt * active.sum() / n_fluid
 
         kappa_v, iterations, error = self._solve(ctx, kappa_v, active, False, dt, residual,
                                                  self.eta_v * self.rest_density, 1, self.max_iterations_v)
@@ -226,9 +240,9 @@ class DivergenceFreeSPH:
         rho, rho0 = ctx.dfsph_density, self.rest_density
         kappa = np.zeros(st.n) if self.kappa is None else np.where(fluid, self.warm_start * self.kappa, 0.0)
 
-        def residual(v):
+        def residual(v, kappa):
             rho_star = rho + dt * ctx.velocity_divergence(v)  # eq. 12
-            return (rho_star - rho0) / dt**2, float(np.maximum(rho_star[fluid] - rho0, 0.0).sum()) / n_fluid
+            return (rho_star - rho0) / dt**2, complementarity_error(rho_star[fluid] - rho0, kappa[fluid])
 
         kappa, iterations, error = self._solve(ctx, kappa, fluid, True, dt, residual, self.eta * rho0,
                                                self.min_iterations, self.max_iterations)

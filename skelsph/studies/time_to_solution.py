@@ -4,8 +4,9 @@ with each run's front error against the experiment beside its time (issue: what 
 Each configuration is a whole run as a user makes it (``skelsph.run.run_case``, numba, no frames):
 building the particles, every step from rest to T = 5 with its neighbour-list rebuilds and its
 observations, and the validation. Excluded, and said so in the record: numba's compilation (a warm-up
-run of a few steps first; a user pays it once per checkout, cached). The step rate is reported over the
-whole run and over its first 5 % of steps, so a rate that falls as the fluid mixes shows.
+run of a few steps first; a user pays it once per checkout, cached). The step rate (fluid-particle-steps
+per second inside step()) is reported over the whole run, its first 5 % and its last 5 % of steps, so a
+rate that falls as the fluid mixes shows.
 
 Solvers on the same scene and neighbourhood (cubic spline, support 2 spacings, SPlisHSPlasH's):
   wcsph  dam_break_2d / dam_break_3d: ideal-gas EOS, Monaghan pressure, artificial viscosity, Adami walls
@@ -57,7 +58,9 @@ def time_to_solution(solver: str, scene: str, threads: int, out: Path, overrides
         "steps": result["n_steps"], "wall_seconds": total, "stepping_seconds": result["wall_seconds"],
         "setup_seconds": result["setup_seconds"],
         "fluid_particle_steps_per_second": result["particle_steps_per_second"],
-        "early_rate": _early_rate(progress, result["n_fluid"]),
+        "early_rate": _rate(progress, result["n_fluid"], 0.0, 0.05),  # inside step(): first 5 % of steps
+        "late_rate": _rate(progress, result["n_fluid"], 0.95, 1.0),  # last 5 %
+        "step_rate": _rate(progress, result["n_fluid"], 0.0, 1.0),  # the whole run, inside step()
         "front_mean_abs_dz": m["front_mean_abs_dz"]["value"], "front_max_abs_dz": m["front_max_abs_dz"]["value"],
         "front_speed_rel_error": m["front_speed_rel_error"]["value"],
         "front_gates_passed": all(m[k]["passed"] is not False for k in
@@ -68,14 +71,17 @@ def time_to_solution(solver: str, scene: str, threads: int, out: Path, overrides
     return record
 
 
-def _early_rate(progress: list[dict], n_fluid: int) -> float | None:
-    """Fluid-particle-steps per second inside step() over the first 5 % of the steps (progress.jsonl: a line
-    every 20 steps; from the first line, so the first list build is outside)."""
+def _rate(progress: list[dict], n_fluid: int, lo: float, hi: float) -> float | None:
+    """Fluid-particle-steps per second inside step() between the fractions ``lo`` and ``hi`` of the run's
+    steps (progress.jsonl: a line every 20 steps with the seconds spent in step() so far)."""
     rows = [p for p in progress if "step_seconds" in p]
     if len(rows) < 3:
         return None
-    early = [p for p in rows if p["step"] <= 0.05 * rows[-1]["step"]]
-    first, end = rows[0], (early[-1] if len(early) >= 2 else rows[1])
+    last = rows[-1]["step"]
+    window = [p for p in rows if lo * last <= p["step"] <= hi * last]
+    if len(window) < 2:
+        window = rows[:2] if lo == 0.0 else rows[-2:]
+    first, end = window[0], window[-1]
     if end["step_seconds"] <= first["step_seconds"]:
         return None
     return n_fluid * (end["step"] - first["step"]) / (end["step_seconds"] - first["step_seconds"])
@@ -83,16 +89,16 @@ def _early_rate(progress: list[dict], n_fluid: int) -> float | None:
 
 def table(records: list[dict]) -> str:
     """Markdown table of the records."""
-    lines = ["| solver | scene | threads | fluid | steps | wall s | rate (whole) | rate (first 5 %) | "
+    lines = ["| solver | scene | threads | fluid | steps | wall s | step rate: whole, first 5 %, last 5 % | "
              "front mean abs dZ | speed error | front gates | iterations / step (density, divergence) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         ps = r.get("pressure_solver") or {}
         its = (f"{ps['density_iterations_per_step']:.1f}, {ps['divergence_iterations_per_step']:.1f}"
                if ps else "-")
-        early = f"{r['early_rate']:.3g}" if r["early_rate"] else "-"
+        rates = ", ".join(f"{r[k]:.3g}" if r.get(k) else "-" for k in ("step_rate", "early_rate", "late_rate"))
         lines.append(f"| {r['solver']} | {r['scene']} | {r['threads']} | {r['n_fluid']} | {r['steps']} | "
-                     f"{r['wall_seconds']:.1f} | {r['fluid_particle_steps_per_second']:.3g} | {early} | "
+                     f"{r['wall_seconds']:.1f} | {rates} | "
                      f"{r['front_mean_abs_dz']:.3f} | {100 * r['front_speed_rel_error']:.1f} % | "
                      f"{'pass' if r['front_gates_passed'] else 'FAIL'} | {its} |")
     return "\n".join(lines)

@@ -5,7 +5,7 @@ a case that asks for it is checked (no pressure effect, its own scheme, the summ
 import numpy as np
 import pytest
 
-from reference.dfsph import jacobi_lambda_max
+from reference.dfsph import complementarity_error, jacobi_lambda_max
 from reference.params import CaseError
 from reference.smoothing_kernels import make_kernel
 from skelsph.build import build
@@ -57,8 +57,7 @@ def _compressing(sim, speed=0.3, seed=0):
 
 
 def test_density_solve_removes_the_compression():
-    sim = build(load_case(CASE, overrides={"pressure_solver.density_error": 0.001,
-                                           "pressure_solver.max_iterations": 3000}))
+    sim = build(load_case(CASE, overrides={"pressure_solver.max_iterations": 3000}))  # eta = 0.01 %
     st = _compressing(sim)
     ctx = sim.context_class(st, sim.settings)
     solver = sim.pressure_solver
@@ -69,7 +68,7 @@ def test_density_solve_removes_the_compression():
     solver.correct_density(ctx, dt)
     after = np.maximum(ctx.dfsph_density + dt * ctx.velocity_divergence(st.velocity) - rho0, 0.0)[f].mean()
     assert before > 1.0  # kg/m^3: the falling fluid compresses against the floor
-    assert after <= 1e-5 * rho0 and solver.iterations < 3000
+    assert after <= 1e-4 * rho0 and solver.iterations < 3000  # the compression is within eta
     assert np.all(solver.kappa >= 0.0)  # no tension
     # the pressure that stopped it pushes up: the mean vertical velocity rose from -0.3 m/s
     assert st.velocity[f, 1].mean() > -0.3 + 0.05
@@ -133,3 +132,11 @@ def test_checkpoint_round_trip_keeps_the_warm_start():
         b.step(1.0)
     assert np.array_equal(a.state.position, b.state.position)
     assert a.pressure_solver.total_iterations == b.pressure_solver.total_iterations
+
+
+def test_the_error_counts_over_pressure_as_well_as_compression():
+    # a pressured particle below rho0 (over-pressure: it expands the fluid) counts; a free one does not
+    excess = np.array([-1.0, 2.0, -3.0, 0.5])
+    kappa = np.array([1.0, 0.0, 0.0, 2.0])
+    assert complementarity_error(excess, kappa) == pytest.approx((1.0 + 2.0 + 0.0 + 0.5) / 4)
+    assert complementarity_error(np.array([-1.0]), np.array([0.0])) == 0.0

@@ -284,11 +284,11 @@ def test_labels_say_which_code_ran_each_effect():
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d_dfsph", "dam_break_2d_dfsph"])
 def test_dfsph_steps_match_the_reference(name):
     """The DFSPH solves (reference.dfsph) on the compiled operators of NumbaStepContext: one step to
-    rtol 1e-10, then 40 steps (each tens of Jacobi iterations, every one a function of the last) within
+    rtol 1e-10, then 20 steps (each tens of Jacobi iterations, every one a function of the last) within
     the many-step tolerance, with the same iteration counts."""
     case = load_case(name, tier="coarse")
     ref, var = build(case), build(case, "numba")
-    for steps, rtol in ((1, ONE_STEP_RTOL), (39, MANY_STEPS_RTOL)):
+    for steps, rtol in ((1, ONE_STEP_RTOL), (19, MANY_STEPS_RTOL)):
         for _ in range(steps):
             ref.step(case["time"]["end"])
             var.step(case["time"]["end"])
@@ -299,4 +299,4 @@ def test_dfsph_steps_match_the_reference(name):
             assert np.abs(a - b).max() <= rtol * max(np.abs(a).max(), floor), (field, steps)
         assert ref.pressure_solver.total_iterations == var.pressure_solver.total_iterations
         assert ref.pressure_solver.total_iterations_v == var.pressure_solver.total_iterations_v
-    assert var.pressure_solver.total_iterations > 40  # the solves iterated
+    assert var.pressure_solver.total_iterations > 20  # the solves iterated

@@ -1,5 +1,7 @@
 """NumbaStepContext: the reference StepContext with the neighbour search, the summation density, the
-continuity density rate and the Adami 2012 wall fields (pressure, density, no-slip velocity) done by
+continuity density rate, the Adami 2012 wall fields (pressure, density, no-slip velocity) and the
+operators of the DFSPH solves (stiffness-factor sums, velocity divergence, stiffness acceleration over
+kernel gradients stored once a step; reference.dfsph's iterations call them) done by
 compiled loops over the Verlet candidate rows (``lists``; each loop skips the candidates beyond the
 support); formulas and sources as in reference.context and reference.boundaries. The EOS is the
 reference's. ``pairs`` (the reference's Pairs) is built from exact CSR lists only when a reference
@@ -206,22 +208,58 @@ def dfsph_factor_sums(offsets, nbr, x, wrap, length, support2, rows, fluid, mass
 
 
 @njit_parallel
-def stiffness_acceleration(offsets, nbr, x, wrap, length, support2, rows, mass, kr, kid, k, H):
-    """a_i = -sum_j m_j (k_i + k_j) grad W_ij, k = kappa / rho on every particle (BK17 eq. 9), fluid rows; m/s^2."""
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
+def candidate_gradients(offsets, nbr, x, wrap, length, support2, rows, kid, k, H):
+    """grad_i W_ij (1/m^(d+1)) of every candidate of the fluid rows, 0 beyond the support: computed once a
+    step, read by every iteration of the DFSPH solves (SPlisHSPlasH's precomputeValues)."""
+    d = len(length)
+    g = np.zeros((len(nbr), d))
     for row in prange(len(rows)):
         i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
             if d2 >= support2:
                 continue
-            f = -mass[j] * (kr[i] + kr[j]) * gradient_factor(kid, k, H, np.sqrt(d2))
-            a0 += f * r0
-            a1 += f * r1
-            a2 += f * r2
+            f = gradient_factor(kid, k, H, np.sqrt(d2))
+            g[q, 0] = f * r0
+            g[q, 1] = f * r1
+            if d == 3:
+                g[q, 2] = f * r2
+    return g
+
+
+@njit_parallel
+def divergence_stored(offsets, nbr, rows, mass, v, g):
+    """sum_j m_j (v_i - v_j) . grad_i W_ij over the stored candidate gradients ``g``, fluid rows; kg/m^3/s."""
+    n, d = len(offsets) - 1, g.shape[1]
+    out = np.zeros(n)
+    for row in prange(len(rows)):
+        i = rows[row]
+        s = 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            dot = (v[i, 0] - v[j, 0]) * g[q, 0] + (v[i, 1] - v[j, 1]) * g[q, 1]
+            if d == 3:
+                dot += (v[i, 2] - v[j, 2]) * g[q, 2]
+            s += mass[j] * dot
+        out[i] = s
+    return out
+
+
+@njit_parallel
+def stiffness_acceleration_stored(offsets, nbr, rows, mass, kr, g):
+    """a_i = -sum_j m_j (k_i + k_j) grad_i W_ij over the stored candidate gradients, fluid rows; m/s^2."""
+    n, d = len(offsets) - 1, g.shape[1]
+    a = np.zeros((n, d))
+    for row in prange(len(rows)):
+        i = rows[row]
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            f = -mass[nbr[q]] * (kr[i] + kr[nbr[q]])
+            a0 += f * g[q, 0]
+            a1 += f * g[q, 1]
+            if d == 3:
+                a2 += f * g[q, 2]
         a[i, 0] = a0
         a[i, 1] = a1
         if d == 3:
@@ -371,13 +409,22 @@ class NumbaStepContext(StepContext):
         st = self.state
         return dfsph_factor_sums(*self.lists.args, self.fluid_rows, st.fluid, st.mass, *kernel_args(self.density_kernel))
 
+    @cached_property
+    def dfsph_gradients(self):
+        """The candidates' kernel gradients of this step (``candidate_gradients``), shared by the solves'
+        iterations: each iteration then reads them instead of evaluating the kernel again."""
+        self._mark("dfsph_gradients")
+        return candidate_gradients(*self.lists.args, self.fluid_rows, *kernel_args(self.density_kernel))
+
     def velocity_divergence(self, velocity):
-        return density_rate(*self.lists.args, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity),
-                            *kernel_args(self.density_kernel))
+        offsets, nbr = self.lists.args[:2]
+        return divergence_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity),
+                                 self.dfsph_gradients)
 
     def stiffness_acceleration(self, k):
-        return stiffness_acceleration(*self.lists.args, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
-                                      *kernel_args(self.density_kernel))
+        offsets, nbr = self.lists.args[:2]
+        return stiffness_acceleration_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
+                                             self.dfsph_gradients)
 
     def dfsph_wall_pressure(self, fluid_pressure, body_force):
         b, st = self.settings.boundary, self.state

@@ -196,9 +196,9 @@ class DivergenceFreeSPH:
 
     def _solve(self, ctx, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
         """The relaxed Jacobi loop shared by both solves, on ``ctx.state.velocity`` (in place): with v0 the
-        velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v)`` returns (the source
-        term s_i whose update is kappa_i += omega s_i alpha_i, the mean error). Returns (kappa, iterations,
-        error)."""
+        velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v, kappa)`` returns (the
+        source term s_i whose update is kappa_i += omega s_i alpha_i, the mean complementarity error).
+        Returns (kappa, iterations, error)."""
         st = ctx.state
         alpha = self.alpha
         v0 = st.velocity.copy()

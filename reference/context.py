@@ -126,6 +126,8 @@ class StepContext:
         st = self.state
         if self.settings.density_form == "continuity":
             rho = st.density.copy()  # integrated in time from density_rate
+        elif "dfsph_density" in self.__dict__:  # the same sum, already made by the DFSPH solver this step
+            rho = self.dfsph_density.copy()
         else:
             pairs = self.pairs
             W = self.density_kernel.value(pairs.distance)

@@ -327,6 +327,8 @@ class NumbaStepContext(StepContext):
         st = self.state
         if self.settings.density_form == "continuity":
             rho = st.density.copy()
+        elif "dfsph_density" in self.__dict__:  # the same sum, already made by the DFSPH solver this step
+            rho = self.dfsph_density.copy()
         else:
             rho = summation_density(*self.lists.args, st.mass, *kernel_args(self.density_kernel))
         p = self.eos.pressure(rho)

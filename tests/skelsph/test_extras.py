@@ -4,6 +4,7 @@ missing libraries are simulated by an import blocker in a subprocess (CI also in
 a fresh environment, .ci/run)."""
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -49,6 +50,9 @@ def test_the_core_lists_the_cases_and_runs_a_case_with_the_reference(tmp_path):
 def test_a_missing_extra_is_one_line_naming_it(tmp_path, args, extra):
     r = core_only(tmp_path, *args)
     assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith(("validating", "  "))]
+    # the error is one line; a run that takes over 5 s before it also prints progress lines (trackers.py)
+    progress = re.compile(r"^\S+: t = \S+ of \S+ s \(\d+ %\), step \d+, \d+ s wall$")
+    lines = [ln for ln in r.stderr.splitlines()
+             if ln.strip() and not ln.startswith(("validating", "  ")) and not progress.match(ln)]
     assert len(lines) == 1 and f"skelsph[{extra}]" in lines[0], r.stderr
     assert "Traceback" not in r.stderr

@@ -36,6 +36,13 @@ from skelsph.validators import VALIDATORS, resolve_validator
 
 SIDES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
+def _known_scene(name: str) -> str | None:
+    """None when ``name`` is empty or a built-in case (``[case] scene``), else why not."""
+    if not name or name in {p.stem for p in available_cases()}:
+        return None
+    return "no built-in case of that name (see `skelsph cases`)"
+
+
 SCHEMA: dict[str, dict[str, Param]] = {
     "case": {
         "name": Param("str", doc="case name (equals the file stem)"),
@@ -44,6 +51,9 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "group": Param("str", "canonical", doc="canonical | stability | control | eulerian"),
         "sources": Param("strs", [], doc="literature the case and its data come from"),
         "seed": Param("int", 0, doc="seed of every random draw (fluid_blocks jitter)", check=non_negative),
+        "scene": Param("str", "", doc="the scene this case solves when it is another solver's run of a case "
+                       "with the same gates (dam_break_2d_dfsph: dam_break_2d); its sweep points share that "
+                       "case's Pareto plot. Empty: the case's own name", check=lambda v: _known_scene(v)),
     },
     "time": {
         "start": Param("float", 0.0, "s", check=non_negative),

@@ -100,8 +100,27 @@ def points(cases: list[str], tier: str | list[str], variants: list[str], options
             for variant in variants:
                 key = hashlib.sha256(json.dumps([case.hash, variant, commit]).encode()).hexdigest()[:16]
                 out.append({"case": case.name, "source": source, "tier": tier, "variant": variant,
-                            "overrides": overrides, "case_hash": case.hash, "commit": commit, "key": key})
+                            "overrides": overrides, "case_hash": case.hash, "commit": commit, "key": key,
+                            "scene": scene_of(case), "solver": solver_of(case)})
     return out
+
+
+def scene_of(case) -> str:
+    """The scene a case solves (``[case] scene``, else its name): the points of one scene share a plot."""
+    return case["case"].get("scene") or case.name
+
+
+def solver_of(case) -> str:
+    """The case's pressure solver: ``weakly_compressible`` (an equation of state) or ``dfsph``."""
+    return (case.data.get("pressure_solver") or {}).get("type", "weakly_compressible")
+
+
+def _scene(r: dict) -> str:
+    return r.get("scene") or r["case"]
+
+
+def _solver(r: dict) -> str:
+    return r.get("solver") or "weakly_compressible"
 
 
 def run_point(point: dict, out_dir: str) -> dict:
@@ -194,7 +213,7 @@ def collect(out: str | Path, cases: list[str] | None = None) -> list[dict]:
     return results
 
 
-COLUMNS = ("case", "tier", "variant", "options", "threads", "status", "passed", "worst_ratio", "wall_seconds",
+COLUMNS = ("case", "scene", "solver", "tier", "variant", "options", "threads", "status", "passed", "worst_ratio", "wall_seconds",
            "particle_steps_per_second", "n_fluid", "skeletal_particles", "peak_memory_bytes", "key", "error")
 
 
@@ -283,29 +302,43 @@ def _formatter():
     return matplotlib.ticker.FuncFormatter(_label_125)
 
 
+SOLVER_MARKERS = {"weakly_compressible": "o", "dfsph": "s"}  # circle: an equation of state; square: DFSPH
+
+
 def pareto_figures(results: list[dict], out: Path) -> list[Path]:
-    """Per (case, tier): worst metric / tolerance against wall time, log axes with matplotlib's own
-    formatters; points numbered, the numbers explained in pareto_CASE_TIER.csv (options, variant, verdict);
-    passing non-dominated points in red, other passing points grey, failing points as black crosses."""
+    """Per (scene, tier): worst metric / tolerance against wall time, log axes with matplotlib's own
+    formatters; points numbered, the numbers explained in pareto_SCENE_TIER.csv (case, solver, options,
+    variant, verdict); passing non-dominated points in red, other passing points grey, failing points
+    black; the marker says the pressure solver (circle: weakly compressible, square: DFSPH), so the cases
+    of one scene run by either solver (same gates) sit on one accuracy-cost plane."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     paths = []
-    for case, tier in sorted({(r["case"], r["tier"]) for r in results}):
-        rs = [r for r in results if r["case"] == case and r["tier"] == tier]
+    for scene, tier in sorted({(_scene(r), r["tier"]) for r in results}):
+        rs = [r for r in results if _scene(r) == scene and r["tier"] == tier]
         front = pareto(rs)
+        solvers = sorted({_solver(r) for r in rs})
         fig, ax = plt.subplots(figsize=(6.4, 4.6))
         rows = []
         for r, f in zip(rs, front):
             if r["status"] != "ok" or r.get("worst_ratio") is None or r.get("wall_seconds") is None:
                 continue
             n = len(rows) + 1
-            style = ("o", "tab:red", 8) if f else (("o", "0.55", 6) if r.get("passed") else ("x", "k", 7))
-            ax.plot(r["wall_seconds"], r["worst_ratio"], style[0], color=style[1], ms=style[2])
+            marker = SOLVER_MARKERS.get(_solver(r), "D")
+            if f:
+                style = dict(marker=marker, color="tab:red", ms=8, ls="none")
+            elif r.get("passed"):
+                style = dict(marker=marker, color="0.55", ms=6, ls="none")
+            else:  # failing: an open black marker (a cross for the weakly compressible solver, as before)
+                style = (dict(marker="x", color="k", ms=7, ls="none") if marker == "o"
+                         else dict(marker=marker, mfc="none", mec="k", ms=7, ls="none"))
+            ax.plot(r["wall_seconds"], r["worst_ratio"], **style)
             ax.annotate(str(n), (r["wall_seconds"], r["worst_ratio"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-            rows.append({"point": n, "variant": r["variant"], "options": _label(r["overrides"]), "passed": r.get("passed"),
+            rows.append({"point": n, "case": r["case"], "solver": _solver(r), "variant": r["variant"],
+                         "options": _label(r["overrides"]), "passed": r.get("passed"),
                          "non_dominated": f, "worst_ratio": r["worst_ratio"], "wall_seconds": r["wall_seconds"]})
         ax.axhline(1.0, color="k", ls=":", lw=1, label="every gate at its tolerance")
         ax.set_xscale("log")
@@ -315,15 +348,18 @@ def pareto_figures(results: list[dict], out: Path) -> list[Path]:
         ax.plot([], [], "o", color="tab:red", label="passes, non-dominated")
         ax.plot([], [], "o", color="0.55", label="passes, dominated")
         ax.plot([], [], "x", color="k", label="fails a gate")
+        if len(solvers) > 1 or solvers != ["weakly_compressible"]:
+            for name in solvers:
+                ax.plot([], [], SOLVER_MARKERS.get(name, "D"), mfc="none", mec="k", label=f"solver: {name}")
         n_failed = sum(r["status"] != "ok" for r in rs)
-        ax.set_title(f"{case} ({tier} tier): accuracy against cost" + (f" ({n_failed} points did not run)" if n_failed else ""),
+        ax.set_title(f"{scene} ({tier} tier): accuracy against cost" + (f" ({n_failed} points did not run)" if n_failed else ""),
                      fontsize=10)
         ax.legend(fontsize=8)
         fig.tight_layout()
-        path = out / f"pareto_{case}_{tier}.png"
+        path = out / f"pareto_{scene}_{tier}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
-        with open(out / f"pareto_{case}_{tier}.csv", "w", newline="") as fh:
+        with open(out / f"pareto_{scene}_{tier}.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["point"])
             w.writeheader()
             w.writerows(rows)

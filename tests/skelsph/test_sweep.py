@@ -45,7 +45,7 @@ def test_sweep_on_dask_equals_serial_and_records_the_failure(tmp_path):
     # free fall is exact whatever the spacing or variant
     assert all(r["metrics"]["position_rel_error"] < 1e-12 for r in parallel if r["status"] == "ok")
     table = (tmp_path / "dask" / "sweep.csv").read_text().splitlines()
-    assert len(table) == 1 + len(pts) and table[0].startswith("case,tier,variant")
+    assert len(table) == 1 + len(pts) and table[0].startswith("case,scene,solver,tier,variant")
     assert json.loads((tmp_path / "dask" / "sweep.json").read_text())["points"][0]["key"] == pts[0]["key"]
     # a repeated sweep reruns nothing
     again = run_sweep(pts, tmp_path / "dask", SerialExecutor())
@@ -111,3 +111,31 @@ def test_a_case_file_path_sweeps_and_force_reruns_the_cached_points(tmp_path):
     assert all(r["cached"] for r in again)
     forced = run_sweep(pts, tmp_path / "sweep", SerialExecutor(), force=True)
     assert not any(r["cached"] for r in forced)
+
+
+def test_the_solvers_of_one_scene_share_one_accuracy_cost_plane(tmp_path):
+    """dam_break_2d (an equation of state) and dam_break_2d_dfsph (DFSPH) solve one scene with the same
+    gates: their points carry scene and solver and are drawn on one Pareto plot, whose table names both."""
+    import csv
+
+    pts = points(["dam_break_2d", "dam_break_2d_dfsph"], "coarse", ["numba"], {})
+    assert [(p["scene"], p["solver"]) for p in pts] == [("dam_break_2d", "weakly_compressible"),
+                                                         ("dam_break_2d", "dfsph")]
+    results = [{**p, "status": "ok", "passed": passed, "worst_ratio": ratio, "wall_seconds": wall}
+               for p, passed, ratio, wall in zip(pts, [True, True], [0.6, 0.5], [10.0, 4.0])]
+    # a point saved before the solver was recorded counts as the weakly compressible one of its own case
+    old = {k: v for k, v in results[0].items() if k not in ("scene", "solver")}
+    figures = pareto_figures(results + [{**old, "worst_ratio": 0.9, "wall_seconds": 20.0}], tmp_path)
+    assert [f.name for f in figures] == ["pareto_dam_break_2d_coarse.png"]
+    rows = list(csv.DictReader(open(tmp_path / "pareto_dam_break_2d_coarse.csv")))
+    assert [(r["case"], r["solver"], r["non_dominated"]) for r in rows] == [
+        ("dam_break_2d", "weakly_compressible", "False"), ("dam_break_2d_dfsph", "dfsph", "True"),
+        ("dam_break_2d", "weakly_compressible", "False")]
+
+
+def test_a_scene_must_name_a_built_in_case():
+    from reference.params import CaseError
+    from skelsph.case import load_case
+
+    with pytest.raises(CaseError, match="case.scene.*no built-in case"):
+        load_case("dam_break_2d_dfsph", overrides={"case.scene": "dam_brake_2d"})

@@ -71,6 +71,15 @@ diag(alpha) A was 2e-5) never decay, and on the hydrostatic column they kept the
 0.09 m/s (0.004 m/s with 0.5). Thresholds: SPlisHSPlasH's defaults, eta = 0.01 % and
 eta_v = 0.1 % of rho0 (BK17 §6 uses errors of the same order), at most 100 iterations each.
 
+The first density solve starts from kappa = 0, or with ``initial_pressure = "hydrostatic"`` from the
+weight of a fluid at rest, kappa_i = |g| (s_top - s_i) in its column (``hydrostatic_kappa``). A
+dam-break column starts at rest under its own weight; Jacobi's iteration cannot build that pressure in
+the first steps (its long modes converge as (dx / L)^2 per iteration), so from zero the column is
+compressed and then springs back: at a/80 and CFL 0.4 it was 8 % over rho0 after ten capped steps and
+had 28 times the energy it had lost by T = 0.34 (front 34 % fast); started with its weight it stayed
+within 0.04 % and passed (front mean abs(dZ) 0.039, speed 4.3 %). The same error grows with depth / dx,
+which is why the column failed at 50k particles and not at 13k with CFL 0.1.
+
 The pressure written to the state is p_i = rho_i (kappa_i + kappa^v_i), what acted over the step.
 """
 
@@ -103,6 +112,10 @@ PARAMETERS = {
                         "(BK17 §4.3: 1; SPlisHSPlasH 0.5; 0: from zero)",
                         check=lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"),
     "cfl_number": Param("float", 0.4, doc="dt <= C d / |v|max, d the particle spacing (BK17 §4.1)", check=positive),
+    "initial_pressure": Param("str", "none", doc="the first density solve's initial kappa: none (zero), or "
+                              "hydrostatic (g times the depth below the fluid's top in the particle's column: a "
+                              "fluid that starts at rest on a floor, see hydrostatic_kappa)",
+                              choices=("none", "hydrostatic")),
     "deficiency_fraction": Param("float", 0.55, doc="no divergence pressure below this fraction of the lattice "
                                  "neighbour count (SPlisHSPlasH)",
                                  check=lambda v: None if 0.0 <= v < 1.0 else "must be in [0, 1)"),
@@ -119,6 +132,37 @@ def complementarity_error(excess: np.ndarray, kappa: np.ndarray) -> float:
     if len(excess) == 0:
         return 0.0
     return float(np.where(kappa > 0.0, np.abs(excess), np.maximum(excess, 0.0)).mean())
+
+
+def hydrostatic_kappa(position: np.ndarray, fluid: np.ndarray, g: np.ndarray, spacing: float) -> np.ndarray:
+    """kappa = p / rho0 = |g| (s_top - s_i) of a fluid at rest (m^2/s^2; 0 on walls), s = -g.x / |g| the
+    height, s_top the top of the particle's column: the highest fluid particle whose transverse
+    coordinates fall in the same cell of side ``spacing`` (m), plus half a spacing (its own layer).
+    ``g`` (m/s^2) must lie along one axis.
+
+    Why: a dam-break column starts at rest with the weight of the water on it. The Jacobi solve builds
+    that pressure from zero only slowly: a mode of wavelength L decays as (1 - omega lambda(L)) per
+    iteration, lambda ~ (dx / L)^2. Measured on the 2D dam break at a/80 (160 particles deep, cubic spline
+    at 2 dx, CFL 0.4), the first ten steps hit the 100-iteration cap and left the column 8 % over rho0 (99th
+    percentile). Releasing that compression gave the fluid 28 times the potential energy it had lost by
+    T = 0.34 and a front 34 % fast; the error grows with depth / dx, so finer columns fail first."""
+    kappa = np.zeros(len(position))
+    gn = float(np.linalg.norm(g))
+    axis = int(np.argmax(np.abs(g)))
+    if gn == 0.0 or not np.any(fluid):
+        return kappa
+    if np.count_nonzero(g) != 1:
+        raise ValueError(f"hydrostatic initial pressure: gravity {list(g)} m/s^2 must lie along one axis")
+    up = -np.sign(g[axis])
+    height = up * position[fluid, axis]
+    across = np.delete(position[fluid], axis, axis=1)
+    cells = np.floor((across - across.min(axis=0)) / spacing).astype(np.int64)
+    _, column = np.unique(cells, axis=0, return_inverse=True)
+    column = column.ravel()
+    top = np.full(column.max() + 1, -np.inf)
+    np.maximum.at(top, column, height)
+    kappa[fluid] = gn * (top[column] + 0.5 * spacing - height)
+    return kappa
 
 
 def jacobi_lambda_max(density_kernel, spacing: float, dim: int, samples: int = 48) -> float:
@@ -159,10 +203,12 @@ class DivergenceFreeSPH:
         self.warm_start = params["warm_start"]
         self.omega = params["relaxation"] or 1.0 / jacobi_lambda_max(density_kernel, spacing, dim)
         self.cfl_number = params["cfl_number"]
+        self.initial_pressure = params["initial_pressure"]
         self.min_neighbours = params["deficiency_fraction"] * lattice_neighbour_count(density_kernel, spacing, dim)
         self.alpha = None  # (n,) this step's stiffness factors, m^(d+2)/kg
         self.kappa = None  # (n,) density solve's stiffness of the last step, m^2/s^2
         self.kappa_v = None  # (n,) divergence solve's
+        self.first_kappa = None  # (n,) the first density solve's initial kappa (initial_pressure), m^2/s^2
         self.iterations = 0  # of the last step's density solve
         self.iterations_v = 0
         self.total_iterations = 0  # over the run
@@ -238,7 +284,10 @@ class DivergenceFreeSPH:
         fluid = st.fluid
         n_fluid = max(int(fluid.sum()), 1)
         rho, rho0 = ctx.dfsph_density, self.rest_density
-        kappa = np.zeros(st.n) if self.kappa is None else np.where(fluid, self.warm_start * self.kappa, 0.0)
+        if self.kappa is None:  # the first step: zero, or the weight of a fluid at rest (initial_pressure)
+            kappa = self.first_kappa if self.first_kappa is not None else np.zeros(st.n)
+        else:
+            kappa = np.where(fluid, self.warm_start * self.kappa, 0.0)
 
         def residual(v, kappa):
             rho_star = rho + dt * ctx.velocity_divergence(v)  # eq. 12
@@ -274,6 +323,9 @@ class DivergenceFreeSPH:
         state = sim.state
         ctx = sim.context_class(state, sim.settings)
         t0 = perf_counter()
+        if self.kappa is None and self.initial_pressure == "hydrostatic":
+            g = sum((e.g * e.factor(state.time) for e in sim.effects if e.name == "gravity"), np.zeros(state.dim))
+            self.first_kappa = hydrostatic_kappa(state.position, state.fluid, g, self.spacing)
         self.alpha = self.factors(ctx)
         if self.divergence_solve:
             self.correct_divergence(ctx, self.last_dt or self._first_dt(sim))

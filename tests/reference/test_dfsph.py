@@ -5,7 +5,7 @@ a case that asks for it is checked (no pressure effect, its own scheme, the summ
 import numpy as np
 import pytest
 
-from reference.dfsph import complementarity_error, jacobi_lambda_max
+from reference.dfsph import complementarity_error, hydrostatic_kappa, jacobi_lambda_max
 from reference.params import CaseError
 from reference.smoothing_kernels import make_kernel
 from skelsph.build import build
@@ -140,3 +140,42 @@ def test_the_error_counts_over_pressure_as_well_as_compression():
     kappa = np.array([1.0, 0.0, 0.0, 2.0])
     assert complementarity_error(excess, kappa) == pytest.approx((1.0 + 2.0 + 0.0 + 0.5) / 4)
     assert complementarity_error(np.array([-1.0]), np.array([0.0])) == 0.0
+
+
+def test_hydrostatic_kappa_is_g_times_the_depth_in_each_column():
+    """Two columns side by side (0.2 m and 0.1 m of water on a floor, dx = 0.01 m) and a wall row: each
+    fluid particle's kappa = |g| (its column's top + dx / 2 - y), the walls' 0; gravity along -x makes the
+    heights run along x; gravity off the axes is refused."""
+    dx, g = 0.01, 9.81
+    left = [(x, y) for x in np.arange(0.005, 0.1, dx) for y in np.arange(0.005, 0.2, dx)]
+    right = [(x, y) for x in np.arange(0.105, 0.2, dx) for y in np.arange(0.005, 0.1, dx)]
+    wall = [(x, -0.005) for x in np.arange(0.005, 0.2, dx)]
+    pos = np.array(left + right + wall)
+    fluid = np.r_[np.ones(len(left) + len(right), bool), np.zeros(len(wall), bool)]
+    kappa = hydrostatic_kappa(pos, fluid, np.array([0.0, -g]), dx)
+    depth = np.where(pos[:, 0] < 0.1, 0.2, 0.1) - pos[:, 1]
+    assert np.allclose(kappa[fluid], g * depth[fluid], rtol=0, atol=1e-12)
+    assert np.all(kappa[~fluid] == 0.0)
+    sideways = hydrostatic_kappa(pos[:, ::-1], fluid, np.array([-g, 0.0]), dx)
+    assert np.allclose(sideways, kappa, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="one axis"):
+        hydrostatic_kappa(pos, fluid, np.array([1.0, -g]), dx)
+    assert not np.any(hydrostatic_kappa(pos, fluid, np.zeros(2), dx))
+
+
+@pytest.mark.parametrize("initial, worst", [("hydrostatic", 0.01), ("none", None)])
+def test_a_column_started_with_its_weight_is_not_compressed(initial, worst):
+    """The dam break at a/40 (80 particles deep) with BK17's CFL 0.4: started with kappa = g (H - y), its
+    first ten steps keep the 99th percentile of the density within 1 % of rho0; started from kappa = 0,
+    the capped Jacobi solves (100 iterations) cannot build the weight and it compresses by over 3 %."""
+    sim = build(load_case("dam_break_2d_dfsph", tier="fine", overrides={
+        "pressure_solver.cfl_number": 0.4, "pressure_solver.initial_pressure": initial}), "numba")
+    f = sim.state.fluid
+    compression = []
+    for _ in range(10):
+        sim.step(1.0)
+        compression.append(np.percentile(sim.state.density[f], 99) / 1000.0 - 1.0)
+    if worst is not None:
+        assert max(compression) < worst
+    else:
+        assert max(compression) > 0.03

@@ -240,11 +240,18 @@ class DivergenceFreeSPH:
             k = np.where(fluid, k, np.maximum(p_wall, 0.0) / self.rest_density**2)
         return ctx.stiffness_acceleration(k)
 
-    def _solve(self, ctx, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
+    def _solve(self, ctx, kind, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
         """The relaxed Jacobi loop shared by both solves, on ``ctx.state.velocity`` (in place): with v0 the
         velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v, kappa)`` returns (the
         source term s_i whose update is kappa_i += omega s_i alpha_i, the mean complementarity error).
+        ``kind`` ("density" or "divergence") names the residual for a context that runs this loop compiled
+        (``ctx.dfsph_jacobi``, e.g. variants/numba/dfsph.py: the same iteration, held to this one by tests).
         Returns (kappa, iterations, error)."""
+        compiled = getattr(ctx, "dfsph_jacobi", None)  # a variant's compiled twin of this loop, if it has one
+        if compiled is not None:
+            out = compiled(self, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations)
+            if out is not None:
+                return out
         st = ctx.state
         alpha = self.alpha
         v0 = st.velocity.copy()
@@ -272,7 +279,7 @@ class DivergenceFreeSPH:
             rate = ctx.velocity_divergence(v)  # D rho_i / Dt, kg/m^3/s
             return rate / dt, complementarity_error(rate[active], kappa_v[active]) * dt * active.sum() / n_fluid
 
-        kappa_v, iterations, error = self._solve(ctx, kappa_v, active, False, dt, residual,
+        kappa_v, iterations, error = self._solve(ctx, "divergence", kappa_v, active, False, dt, residual,
                                                  self.eta_v * self.rest_density, 1, self.max_iterations_v)
         self.kappa_v, self.iterations_v = kappa_v, iterations
         self.total_iterations_v += iterations
@@ -293,7 +300,7 @@ class DivergenceFreeSPH:
             rho_star = rho + dt * ctx.velocity_divergence(v)  # eq. 12
             return (rho_star - rho0) / dt**2, complementarity_error(rho_star[fluid] - rho0, kappa[fluid])
 
-        kappa, iterations, error = self._solve(ctx, kappa, fluid, True, dt, residual, self.eta * rho0,
+        kappa, iterations, error = self._solve(ctx, "density", kappa, fluid, True, dt, residual, self.eta * rho0,
                                                self.min_iterations, self.max_iterations)
         self.kappa, self.iterations = kappa, iterations
         self.total_iterations += iterations

@@ -1,7 +1,19 @@
 """Run SPlisHSPlasH (PyPI ``pysplishsplash``) WCSPH on the skelsph dam-break scene and time a window of
-its steps in motion.
+its steps in motion, or run WCSPH or DFSPH from rest to T = 5 (time to solution).
 
     python splishsplash_scene.py DIM SPACING START_STEPS WINDOW_STEPS OUT_DIR
+    python splishsplash_scene.py tts DIM SPACING METHOD T_END OUT_DIR      # METHOD: wcsph | dfsph
+
+Time to solution: DFSPH (SPlisHSPlasH's simulationMethod 4) with its own defaults, the adaptive CFL step
+(cflMethod 1, factor 0.5, at most 0.005 s), maxError 0.01 %, maxErrorV 0.1 %, divergence solver on;
+WCSPH with the fixed step DT below (SPlisHSPlasH's CFL rule reads the particle speed only, not the sound
+speed). Every 1 ms of simulated time the script reads the positions (numpy, from the position field
+buffer) and records the front Z = (max x + dx / 2) / a and the residual height H = (max y within 2 dx
+of the back wall + dx / 2) / (2 a), as skelsph's observables do, over the particles inside the box; the
+most particles ever found outside it is ``outside`` (at a/158.75 in 2D some leave it through the
+boundary and fly off at hundreds of m/s). The seconds spent reading are measured and left out of the
+wall time. Prints one JSON line: ``{"steps", "wall_seconds", "observe_seconds",
+"samples": [[t, Z, H], ...]}``.
 
 Runs in its own process: the wheel needs its bundled GL libraries preloaded (LD_PRELOAD, set by the
 benchmark) and cannot be re-initialised within one process. The scene matches skelsph's dam break: the
@@ -73,7 +85,55 @@ def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
     return path
 
 
+def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: Path) -> None:
+    import numpy as np
+    import pysplishsplash as sph
+
+    path = scene(dim, spacing, 1, out)
+    cfg = json.loads(path.read_text())
+    c = cfg["Configuration"]
+    c["stopAt"] = t_end
+    if method == "dfsph":
+        c.update({"simulationMethod": 4, "cflMethod": 1, "cflFactor": 0.5, "cflMaxTimeStepSize": 0.005,
+                  "maxError": 0.01, "maxErrorV": 0.1, "enableDivergenceSolver": True})
+    elif method != "wcsph":
+        raise SystemExit(f"unknown method {method!r} (wcsph | dfsph)")
+    path.write_text(json.dumps(cfg, indent=1))
+    base = sph.Exec.SimulatorBase()
+    base.init(useGui=False, sceneFile=str(path), outputDir=str(out / "output"))
+    record = {"method": method, "steps": 0, "observe_seconds": 0.0, "samples": []}
+    next_sample = [0.0]
+
+    def observe(t):
+        t0 = time.perf_counter()
+        fluid = sph.Simulation.getCurrent().getFluidModel(0)
+        x = np.array(fluid.getFieldBuffer("position"), copy=False)[:fluid.numActiveParticles()]
+        inside = (x[:, 0] >= 0.0) & (x[:, 0] <= 9 * A) & (x[:, 1] >= 0.0) & (x[:, 1] <= 4 * A)
+        record["outside"] = max(record.get("outside", 0), int((~inside).sum()))  # particles out of the box
+        x = x[inside]
+        near = x[:, 0] < 2 * spacing
+        height = (x[near, 1].max() + spacing / 2) / (2 * A) if near.any() else 0.0
+        record["samples"].append([t, float((x[:, 0].max() + spacing / 2) / A), float(height)])
+        record["observe_seconds"] += time.perf_counter() - t0
+
+    def after_step():
+        record["steps"] += 1
+        t = sph.TimeManager.getCurrent().getTime()
+        if t >= next_sample[0]:
+            observe(t)
+            next_sample[0] += 1e-3
+
+    base.setTimeStepCB(after_step)
+    t0 = time.perf_counter()
+    base.run()
+    record["wall_seconds"] = time.perf_counter() - t0 - record["observe_seconds"]
+    print(json.dumps(record))
+
+
 def main() -> None:
+    if sys.argv[1] == "tts":
+        time_to_solution(int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]), Path(sys.argv[6]))
+        return
     dim, spacing, start, window = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
     out = Path(sys.argv[5])
     import pysplishsplash as sph

@@ -98,3 +98,42 @@ def test_numba_against_splishsplash(benchmark, step_seconds, scene, threads, tmp
           f"fluid-particle-steps/s: ratio {ratio:.2f} "
           f"(rebuilds/step {benchmark.extra_info['list_rebuilds_per_step']:.2f}; fronts {front_start:.2f} / "
           f"peer {record['front_start']:.2f})")
+
+
+TTS_SCENES = [s for s in os.environ.get("SKELSPH_TTS_SCENES", "2d_3k").split(",") if s]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("method", ["dfsph"])
+@pytest.mark.parametrize("scene", TTS_SCENES)
+def test_splishsplash_time_to_solution(benchmark, scene, method, threads, tmp_path):
+    """The peer's half of benchmarks/test_time_to_solution.py: SPlisHSPlasH's DFSPH (its defaults, see
+    splishsplash_scene.time_to_solution) from rest to T = 5 on the same scene and spacing, its front
+    judged by the suite's own dam-break validator and gates (skelsph.studies.time_to_solution
+    .peer_front_errors). Run both files in one session to compare (SKELSPH_TTS_SCENES selects the scenes
+    for both)."""
+    from skelsph.studies.time_to_solution import SCENES as TTS, peer_front_errors, table
+
+    if scene not in TTS:
+        pytest.fail(f"SKELSPH_TTS_SCENES names an unknown scene {scene!r} (known: {', '.join(TTS)})")
+    dim, spacing = TTS[scene]
+    t_end = 0.2698 if dim == 2 else 0.2159  # T = 5 (2D), T = 4 (3D, as dam_break_3d)
+    record = {}
+
+    def run():
+        r = subprocess.run([sys.executable, str(SCRIPT), "tts", str(dim), repr(spacing), method, repr(t_end),
+                            str(tmp_path)], env=_peer_env(threads), capture_output=True, text=True, timeout=7200)
+        if r.returncode != 0:
+            pytest.fail(f"SPlisHSPlasH exited with {r.returncode}: {r.stderr[-500:]}")
+        record.update(json.loads(r.stdout.strip().splitlines()[-1]))
+        record["n"] = int(re.search(r"Number of fluid particles: (\d+)", r.stdout).group(1))
+
+    benchmark.pedantic(run, rounds=1, iterations=1)
+    errors = peer_front_errors(scene, record.pop("samples"))
+    row = {"solver": f"SPlisHSPlasH {method}", "scene": scene, "threads": threads, "n_fluid": record["n"],
+           "steps": record["steps"], "wall_seconds": record["wall_seconds"],
+           "step_rate": record["n"] * record["steps"] / record["wall_seconds"], **errors,
+           "particles_outside": record.get("outside", 0),  # left the box (the front is of those inside it)
+           "excluded": "the position reads for the front (observe_seconds), process start and scene set-up"}
+    benchmark.extra_info.update({**row, "observe_seconds": record["observe_seconds"]})
+    print("\n" + table([row]))

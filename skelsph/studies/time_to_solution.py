@@ -16,6 +16,7 @@ Solvers on the same scene and neighbourhood (cubic spline, support 2 spacings, S
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -69,6 +70,28 @@ def time_to_solution(solver: str, scene: str, threads: int, out: Path, overrides
         "excluded": "numba compilation (a 3-step warm-up run before the timed run)",
     }
     return record
+
+
+FRONT_GATES = ("front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error")
+
+
+def peer_front_errors(scene: str, samples: list[list[float]]) -> dict:
+    """A peer's front against Martin & Moyce by the suite's own validator and gates (those of the scene's
+    weakly compressible case): ``samples`` are (t s, Z = x_front / a, H = residual height / 2a), observed
+    as skelsph observes them. The peer's wall crossings are not observed (None)."""
+    from types import SimpleNamespace
+
+    from skelsph.run import make_validator
+    from skelsph.run.result import evaluate_metrics
+
+    case = configuration("wcsph", scene)
+    validator = make_validator(case)
+    history = [{"t": t, "T": t * validator.time_scale, "Z": z, "H": h} for t, z, h in samples]
+    values = validator.evaluate(SimpleNamespace(n_wall_crossings=math.nan, n_wall_penetrations=math.nan), history, {})
+    metrics, _ = evaluate_metrics(case, {k: v for k, v in values.items() if not k.startswith("wall_")})
+    return {"front_mean_abs_dz": values["front_mean_abs_dz"], "front_max_abs_dz": values["front_max_abs_dz"],
+            "front_speed_rel_error": values["front_speed_rel_error"], "front_shift": values["front_shift"],
+            "front_gates_passed": all(metrics[k]["passed"] is not False for k in FRONT_GATES)}
 
 
 def _rate(progress: list[dict], n_fluid: int, lo: float, hi: float) -> float | None:

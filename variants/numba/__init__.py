@@ -6,8 +6,9 @@ effect names, taking and returning the reference ParticleState in the reference 
 message naming it, unless ``fallback`` is set: then the reference implementation runs it (on the numba
 neighbour lists) and ``implementations`` records which code ran each effect. The Adami 2012 wall
 fields and the domain box are compiled too (``adapt_constraints``); the EOS and the integrators are the
-reference's in every variant, and so is the DFSPH solver's iteration logic (reference.dfsph), which runs
-on the compiled operators of NumbaStepContext.
+reference's in every variant. The DFSPH solver (reference.dfsph) is the reference's too, but its Jacobi
+loop runs compiled (``dfsph.py``, called through ``NumbaStepContext.dfsph_jacobi``): the same iteration,
+agreeing with the reference's to rounding and taking the same iterations.
 """
 
 from __future__ import annotations

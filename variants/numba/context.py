@@ -1,7 +1,7 @@
 """NumbaStepContext: the reference StepContext with the neighbour search, the summation density, the
 continuity density rate, the Adami 2012 wall fields (pressure, density, no-slip velocity) and the
 operators of the DFSPH solves (stiffness-factor sums, velocity divergence, stiffness acceleration over
-kernel gradients stored once a step; reference.dfsph's iterations call them) done by
+kernel gradients stored once a step, and the solves' whole Jacobi loop, ``dfsph_jacobi``) done by
 compiled loops over the Verlet candidate rows (``lists``; each loop skips the candidates beyond the
 support); formulas and sources as in reference.context and reference.boundaries. The EOS is the
 reference's. ``pairs`` (the reference's Pairs) is built from exact CSR lists only when a reference
@@ -20,6 +20,7 @@ from reference.boundaries import BoundaryAdami2012
 
 from .jit import njit, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
+from .dfsph import compact_gradients, jacobi_velocity, residual, update, wall_weights
 from .neighbours import CSR, PairLists, VerletLists, pair_offset
 
 
@@ -418,15 +419,56 @@ class NumbaStepContext(StepContext):
         self._mark("dfsph_gradients")
         return candidate_gradients(*self.lists.args, self.fluid_rows, *kernel_args(self.density_kernel))
 
-    def velocity_divergence(self, velocity):
+    @cached_property
+    def dfsph_pairs(self):
+        """(offsets, j, grad W) of the fluid rows' pairs within the support (``dfsph.compact_gradients``):
+        what the solves' iterations sum over (the candidates beyond it, a third to a half of them, add 0)."""
         offsets, nbr = self.lists.args[:2]
-        return divergence_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity),
-                                 self.dfsph_gradients)
+        return compact_gradients(offsets, nbr, self.fluid_rows, self.dfsph_gradients)
+
+    def velocity_divergence(self, velocity):
+        offsets, nbr, g = self.dfsph_pairs
+        return divergence_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity), g)
 
     def stiffness_acceleration(self, k):
-        offsets, nbr = self.lists.args[:2]
-        return stiffness_acceleration_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
-                                             self.dfsph_gradients)
+        offsets, nbr, g = self.dfsph_pairs
+        return stiffness_acceleration_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k), g)
+
+    def dfsph_jacobi(self, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
+        """reference.dfsph.DivergenceFreeSPH._solve, compiled (variants/numba/dfsph.py); None (the reference
+        loop runs) with a wall model other than Adami's."""
+        st, b = self.state, self.settings.boundary
+        fluid = st.fluid
+        walls = b is not None and not np.all(fluid)
+        if walls and type(b) is not BoundaryAdami2012:
+            return None
+        rho = self.dfsph_density
+        off, nbr, g = self.dfsph_pairs
+        x_args = self.lists.args
+        wall_rows = np.flatnonzero(~fluid) if walls else np.zeros(0, np.int64)
+        gravity = np.asarray(b.body_acceleration(st.time) if (walls and body_force) else np.zeros(st.dim), dtype=np.float64)
+        w_off, w_f, w_w, w_c, w_total = wall_weights(*x_args, wall_rows, fluid, rho, gravity, *kernel_args(self.density_kernel))
+        density = kind == "density"
+        scale = dt**2 if density else dt
+        n_fluid = max(int(fluid.sum()), 1)
+        rows = self.fluid_rows
+        v0 = np.ascontiguousarray(st.velocity, dtype=np.float64).copy()
+        alpha, mass, rho0 = solver.alpha, st.mass, solver.rest_density
+        iterations = 0
+        while True:
+            v = (jacobi_velocity(kappa, rho, rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2, off, nbr, g, mass,
+                                 v0, dt) if np.any(kappa) else v0)
+            source, err = residual(off, nbr, g, mass, v, rows, rho, kappa, dt, rho0, scale, density)
+            if density:
+                error = float(err[fluid].mean()) if n_fluid else 0.0
+            else:
+                error = (float(err[active].mean()) if np.any(active) else 0.0) * dt * active.sum() / n_fluid
+            if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
+                break
+            kappa = update(kappa, source, alpha, solver.omega, active)
+            iterations += 1
+        st.velocity[:] = v
+        return kappa, iterations, error
 
     def dfsph_wall_pressure(self, fluid_pressure, body_force):
         b, st = self.settings.boundary, self.state

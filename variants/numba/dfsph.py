@@ -1,0 +1,172 @@
+"""The DFSPH solves' Jacobi loop, compiled: reference.dfsph.DivergenceFreeSPH._solve with each iteration
+in two compiled calls instead of a dozen numpy operations and four compiled passes.
+
+One iteration of the reference, for the stiffness kappa (m^2/s^2) of this step's solve:
+
+    k_f = kappa_f / rho_f (fluid),  k_w = max(p_w, 0) / rho0^2 (walls, Adami 2012 eq. 27 of p_f = rho_f kappa_f)
+    v   = v0 + dt a^p(k),  a^p_i = - sum_j m_j (k_i + k_j) grad W_ij                      (BK17 eq. 9)
+    residual (density):    rho*_i = rho_i + dt sum_j m_j (v_i - v_j) . grad W_ij, source (rho* - rho0) / dt^2
+    residual (divergence): D rho_i / Dt = sum_j m_j (v_i - v_j) . grad W_ij,     source (D rho / Dt) / dt
+    kappa_i <- max(kappa_i + omega source_i alpha_i, 0) on the active rows, 0 elsewhere
+
+``jacobi_velocity`` makes the first two lines, ``residual`` the third or fourth (and each particle's
+complementarity error, whose mean numpy takes as the reference does, so the stopping test sees the same
+number), ``update`` the last. The sums run over the step's pairs within the support, kept once a step
+with their kernel gradients (``compact_gradients``: the Verlet candidates beyond the support, whose
+gradient is 0, left out) and, for the walls, over each wall particle's fluid neighbours with W_wf and
+its body-force term rho_f (g . r_wf) W_wf (``wall_weights``). The arithmetic is the reference operators'
+in the same order, so a step agrees with the reference's to rounding and takes the same iterations
+(tests/variants/test_variants.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import njit_parallel, prange
+from .kernels import value
+from .neighbours import pair_offset
+
+
+@njit_parallel
+def compact_gradients(offsets, nbr, rows, g):
+    """The rows ``rows`` of the candidate lists (offsets, nbr) with their stored gradients ``g``, less
+    the candidates whose gradient is 0 (beyond the support, or r = 0): (offsets, j, grad W), the other
+    rows empty. Order within a row kept."""
+    n, d = len(offsets) - 1, g.shape[1]
+    counts = np.zeros(n, np.int64)
+    for r in prange(len(rows)):
+        i = rows[r]
+        c = 0
+        for q in range(offsets[i], offsets[i + 1]):
+            if g[q, 0] != 0.0 or g[q, 1] != 0.0 or (d == 3 and g[q, d - 1] != 0.0):
+                c += 1
+        counts[i] = c
+    out_off = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        out_off[i + 1] = out_off[i] + counts[i]
+    out_j = np.empty(out_off[n], np.int64)
+    out_g = np.empty((out_off[n], d))
+    for r in prange(len(rows)):
+        i = rows[r]
+        w = out_off[i]
+        for q in range(offsets[i], offsets[i + 1]):
+            if g[q, 0] != 0.0 or g[q, 1] != 0.0 or (d == 3 and g[q, d - 1] != 0.0):
+                out_j[w] = nbr[q]
+                for m in range(d):
+                    out_g[w, m] = g[q, m]
+                w += 1
+    return out_off, out_j, out_g
+
+
+@njit_parallel
+def wall_weights(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, gravity, kid, k, H):
+    """Per wall row w, its fluid neighbours f within the support (as context.adami_wall_sums visits
+    them): (offsets, f, W_wf, rho_f (g . r_wf) W_wf), and sum_f W_wf. ``gravity`` 0: no body-force term."""
+    n, d = len(offsets) - 1, len(length)
+    counts = np.zeros(n, np.int64)
+    for r in prange(len(walls)):
+        w = walls[r]
+        c = 0
+        for q in range(offsets[w], offsets[w + 1]):
+            f = nbr[q]
+            if fluid[f]:
+                r0, r1, r2, d2 = pair_offset(x, w, f, wrap, length)
+                if d2 < support2:
+                    c += 1
+        counts[w] = c
+    off = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        off[i + 1] = off[i] + counts[i]
+    out_f = np.empty(off[n], np.int64)
+    out_w = np.empty(off[n])
+    out_c = np.empty(off[n])
+    total = np.zeros(n)
+    for r in prange(len(walls)):
+        w = walls[r]
+        s = off[w]
+        for q in range(offsets[w], offsets[w + 1]):
+            f = nbr[q]
+            if not fluid[f]:
+                continue
+            r0, r1, r2, d2 = pair_offset(x, w, f, wrap, length)
+            if d2 >= support2:
+                continue
+            W = value(kid, k, H, np.sqrt(d2))
+            g_dot_r = r0 * gravity[0] + r1 * gravity[1]
+            if d == 3:
+                g_dot_r += r2 * gravity[2]
+            out_f[s] = f
+            out_w[s] = W
+            out_c[s] = rho[f] * g_dot_r * W
+            total[w] += W
+            s += 1
+    return off, out_f, out_w, out_c, total
+
+
+@njit_parallel
+def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0_squared,
+                    off, nbr, g, mass, v0, dt):
+    """v = v0 + dt a^p(kappa) (m/s): the fluid's k = kappa / rho, the walls' from their extrapolated
+    pressure, then the symmetric pressure acceleration on the fluid rows (walls keep v0)."""
+    n, d = len(kappa), v0.shape[1]
+    k = np.zeros(n)
+    for r in prange(len(fluid_rows)):
+        i = fluid_rows[r]
+        k[i] = kappa[i] / rho[i]
+    for r in prange(len(wall_rows)):
+        w = wall_rows[r]
+        s = 0.0
+        for q in range(w_off[w], w_off[w + 1]):
+            f = w_f[q]
+            s += rho[f] * kappa[f] * w_w[q] + w_c[q]
+        p = s / w_total[w] if w_total[w] > 0.0 else 0.0
+        k[w] = max(p, 0.0) / rho0_squared
+    v = v0.copy()
+    for r in prange(len(fluid_rows)):
+        i = fluid_rows[r]
+        a0, a1, a2 = 0.0, 0.0, 0.0
+        for q in range(off[i], off[i + 1]):
+            f = -mass[nbr[q]] * (k[i] + k[nbr[q]])
+            a0 += f * g[q, 0]
+            a1 += f * g[q, 1]
+            if d == 3:
+                a2 += f * g[q, 2]
+        v[i, 0] = v0[i, 0] + dt * a0
+        v[i, 1] = v0[i, 1] + dt * a1
+        if d == 3:
+            v[i, 2] = v0[i, 2] + dt * a2
+    return v
+
+
+@njit_parallel
+def residual(off, nbr, g, mass, v, fluid_rows, rho, kappa, dt, rest_density, source_scale, density):
+    """(source, error) per particle: the density residual (``density``: e = rho* - rho0 with rho* = rho +
+    dt D rho / Dt) or the divergence one (e = D rho / Dt), source e / source_scale (dt^2 or dt); error = |e| where kappa > 0, else max(e, 0) (reference
+    .dfsph.complementarity_error before its mean). Walls: 0."""
+    n, d = len(kappa), v.shape[1]
+    source = np.zeros(n)
+    error = np.zeros(n)
+    for r in prange(len(fluid_rows)):
+        i = fluid_rows[r]
+        s = 0.0
+        for q in range(off[i], off[i + 1]):
+            j = nbr[q]
+            dot = (v[i, 0] - v[j, 0]) * g[q, 0] + (v[i, 1] - v[j, 1]) * g[q, 1]
+            if d == 3:
+                dot += (v[i, 2] - v[j, 2]) * g[q, 2]
+            s += mass[j] * dot
+        e = rho[i] + dt * s - rest_density if density else s
+        source[i] = e / source_scale
+        error[i] = abs(e) if kappa[i] > 0.0 else max(e, 0.0)
+    return source, error
+
+
+@njit_parallel
+def update(kappa, source, alpha, omega, active):
+    """kappa_i <- max(kappa_i + omega source_i alpha_i, 0) on the active rows, 0 elsewhere."""
+    out = np.zeros(len(kappa))
+    for i in prange(len(kappa)):
+        if active[i]:
+            out[i] = max(kappa[i] + omega * source[i] * alpha[i], 0.0)
+    return out

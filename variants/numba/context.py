@@ -460,7 +460,7 @@ class NumbaStepContext(StepContext):
                                  v0, dt) if np.any(kappa) else v0)
             source, err = residual(off, nbr, g, mass, v, rows, rho, kappa, dt, rho0, scale, density)
             if density:
-                error = float(err[fluid].mean()) if n_fluid else 0.0
+                error = float(err[fluid].mean()) if np.any(fluid) else 0.0
             else:
                 error = (float(err[active].mean()) if np.any(active) else 0.0) * dt * active.sum() / n_fluid
             if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
@@ -469,19 +469,3 @@ class NumbaStepContext(StepContext):
             iterations += 1
         st.velocity[:] = v
         return kappa, iterations, error
-
-    def dfsph_wall_pressure(self, fluid_pressure, body_force):
-        b, st = self.settings.boundary, self.state
-        if type(b) is not BoundaryAdami2012:
-            return super().dfsph_wall_pressure(fluid_pressure, body_force)
-        g = np.asarray(b.body_acceleration(st.time) if body_force else np.zeros(st.dim), dtype=np.float64)
-        if not hasattr(self, "_wall_rows"):
-            self._wall_rows = np.flatnonzero(~st.fluid)
-        sum_w, sum_p, _ = adami_wall_sums(*self.lists.args, self._wall_rows, st.fluid, self.dfsph_density,
-                                          fluid_pressure, st.velocity, g, *kernel_args(self.density_kernel))
-        p = fluid_pressure.copy()
-        wall = ~st.fluid
-        has = wall & (sum_w > 0.0)
-        p[wall] = 0.0
-        p[has] = sum_p[has] / sum_w[has]  # Adami eq. 27 (walls not accelerated)
-        return p

@@ -16,6 +16,8 @@ the solve. py-pde compiles each equation for each grid with numba on first use (
 most solves), so ``_solve`` builds the stepper and runs one step first, then times the full solve: the
 seconds returned are the stepping alone, the compilation is in ``compile_seconds`` (by cell count).
 Channel flow uses py-pde's explicit Euler, diffusion and advection its Runge-Kutta 5(4), at fixed steps.
+``backend`` is py-pde's: "auto" (numba where it can), "numba", or "numpy" (no compilation, slower steps;
+the same operators, results equal to round-off: what the tests use on small grids).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ def _step(dt_max: float, t_end: float) -> float:
     return t_end / math.ceil(t_end / dt_max - 1e-9)
 
 
-def _solve(eq, field, t_end: float, dt: float, solver: str, times: list[float]):
+def _solve(eq, field, t_end: float, dt: float, solver: str, times: list[float], backend: str = "auto"):
     """Build py-pde's fixed-step stepper (EulerSolver or RungeKuttaSolver) and run it once for one step on
     a copy, so numba compiles (timed into ``compile_seconds``); then advance ``field`` through ``times``
     and time only that. Returns ([(t, data)], seconds)."""
@@ -50,7 +52,7 @@ def _solve(eq, field, t_end: float, dt: float, solver: str, times: list[float]):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t0 = time.perf_counter()
-        stepper = cls(eq, adaptive=False).make_stepper(field, dt=dt)
+        stepper = cls(eq, backend=backend, adaptive=False).make_stepper(field, dt=dt)
         stepper(field.copy(), 0.0, dt)
         compile_seconds[field.grid.num_cells] = time.perf_counter() - t0
         state = field.copy()
@@ -64,7 +66,8 @@ def _solve(eq, field, t_end: float, dt: float, solver: str, times: list[float]):
     return out, seconds
 
 
-def channel_flow(kind: str, L: float, nu: float, F: float, V0: float, times: list[float], cells: int):
+def channel_flow(kind: str, L: float, nu: float, F: float, V0: float, times: list[float], cells: int,
+                 backend: str = "auto"):
     """(y, [(t, u)], seconds) for kind 'poiseuille' or 'couette' on ``cells`` cells."""
     pde = _pde()
     grid = pde.CartesianGrid([[0.0, L]], [cells])
@@ -72,11 +75,11 @@ def channel_flow(kind: str, L: float, nu: float, F: float, V0: float, times: lis
     bc = {"value": 0.0} if kind == "poiseuille" else [{"value": 0.0}, {"value": V0}]
     eq = pde.PDE({"u": f"{nu!r} * laplace(u) + {F!r}"}, bc=bc)
     dy = L / cells
-    fields, seconds = _solve(eq, u, max(times), _step(0.2 * dy * dy / nu, max(times)), "euler", times)
+    fields, seconds = _solve(eq, u, max(times), _step(0.2 * dy * dy / nu, max(times)), "euler", times, backend)
     return grid.axes_coords[0], fields, seconds
 
 
-def diffusion(D: float, length: float, initial, times: list[float], cells: int):
+def diffusion(D: float, length: float, initial, times: list[float], cells: int, backend: str = "auto"):
     """(x, y, [(t, T)], seconds) for dT/dt = D lap T on the periodic square [0, length)^2.
     ``initial(x, y)`` gives T at t = 0 on cell centres."""
     pde = _pde()
@@ -85,12 +88,12 @@ def diffusion(D: float, length: float, initial, times: list[float], cells: int):
     field = pde.ScalarField(grid, initial(x, y))
     eq = pde.DiffusionPDE(diffusivity=D)
     dx = length / cells
-    fields, seconds = _solve(eq, field, max(times), _step(0.1 * dx * dx / D, max(times)), "runge-kutta", times)
+    fields, seconds = _solve(eq, field, max(times), _step(0.1 * dx * dx / D, max(times)), "runge-kutta", times, backend)
     return x, y, fields, seconds
 
 
 def advection(velocity_x: str, velocity_y: str, length: float, initial, times: list[float], cells: int,
-              cfl: float = 0.25, u_max: float = 1.0):
+              cfl: float = 0.25, u_max: float = 1.0, backend: str = "auto"):
     """(x, y, [(t, c)], seconds) for dc/dt = -div(u c), u given as py-pde expressions in x, y and t, on
     the periodic square [0, length)^2, at each of ``times``."""
     pde = _pde()
@@ -101,7 +104,7 @@ def advection(velocity_x: str, velocity_y: str, length: float, initial, times: l
     eq = pde.PDE({"c": rhs})
     dx = length / cells
     t_end = max(times)
-    fields, seconds = _solve(eq, field, t_end, _step(cfl * dx / u_max, t_end), "runge-kutta", times)
+    fields, seconds = _solve(eq, field, t_end, _step(cfl * dx / u_max, t_end), "runge-kutta", times, backend)
     return x, y, fields, seconds
 
 

@@ -38,6 +38,8 @@ class AdvectionTransport(Validator):
         "width": Param("float", unit="m", check=positive),
         "length": Param("float", 1.0, "m", "side of the periodic square", check=positive),
         "grid_cells": Param("floats", [32.0, 64.0, 128.0]),
+        "grid_backend": Param("str", "auto", doc="py-pde's backend (auto: numba, which compiles each grid's "
+                              "stepper, 10-50 s; numpy: no compilation, slower steps)", choices=("auto", "numba", "numpy")),
     }
     metrics = ("mass_change", "peak_loss", "l2_error", "sph_grid_l2_error", "grid_mass_change", "grid_peak_loss",
                "grid_l2_error", "grid_peak_loss_mid", "grid_l2_error_mid", "grid_wall_seconds")
@@ -70,7 +72,7 @@ class AdvectionTransport(Validator):
         L, T = p["length"], sim.state.time
         return {f"grid_{int(n)}": GridSolution("advection", {
             "velocity_x": ux, "velocity_y": uy, "length": L, "initial": self.initial, "times": [0.5 * T, T],
-            "cells": int(n), "u_max": flow.speed_bound(L)}) for n in p["grid_cells"]}
+            "cells": int(n), "u_max": flow.speed_bound(L), "backend": p["grid_backend"]}) for n in p["grid_cells"]}
 
     def evaluate(self, sim, history, companions):
         from scipy.spatial import cKDTree

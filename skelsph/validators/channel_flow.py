@@ -41,6 +41,8 @@ class ChannelFlowSeries(Validator):
         "wall_speed": Param("float", 0.0, "m/s", "V0 of the upper wall (Couette)"),
         "times": Param("floats", doc="three comparison times (s): early, mid, steady"),
         "grid_cells": Param("floats", [16.0, 32.0, 64.0], doc="py-pde grid sizes across the channel"),
+        "grid_backend": Param("str", "auto", doc="py-pde's backend (auto: numba, which compiles each grid's "
+                              "stepper, 10-50 s; numpy: no compilation, slower steps)", choices=("auto", "numba", "numpy")),
     }
     metrics = tuple(f"{p}_{label}" for p in ("rms_error", "max_error", "grid_rms_error", "grid_max_error")
                     for label in TIME_LABELS) + ("grid_order", "grid_wall_seconds", "wall_crossings", "wall_penetrations")
@@ -86,7 +88,7 @@ class ChannelFlowSeries(Validator):
         p = self.params
         return {f"grid_{int(n)}": GridSolution("channel_flow", {
             "kind": p["flow"], "L": p["channel_width"], "nu": p["kinematic_viscosity"], "F": p["body_force"],
-            "V0": p["wall_speed"], "times": p["times"], "cells": int(n)}) for n in p["grid_cells"]}
+            "V0": p["wall_speed"], "times": p["times"], "cells": int(n), "backend": p["grid_backend"]}) for n in p["grid_cells"]}
 
     def evaluate(self, sim, history, companions):
         from skelsph import eulerian

@@ -31,6 +31,8 @@ class DiffusionGaussian(Validator):
         "width": Param("float", unit="m", doc="w0", check=positive),
         "length": Param("float", unit="m", doc="side of the periodic square (from the domain lower corner 0)", check=positive),
         "grid_cells": Param("floats", [32.0, 64.0, 128.0]),
+        "grid_backend": Param("str", "auto", doc="py-pde's backend (auto: numba, which compiles each grid's "
+                              "stepper, 10-50 s; numpy: no compilation, slower steps)", choices=("auto", "numba", "numpy")),
     }
     metrics = ("l2_error", "peak_rel_error", "scalar_total_change", "grid_l2_error", "grid_order", "grid_wall_seconds")
 
@@ -57,7 +59,7 @@ class DiffusionGaussian(Validator):
         p = self.params
         return {f"grid_{int(n)}": GridSolution("diffusion", {
             "D": p["diffusivity"], "length": p["length"], "initial": self.initial, "times": [sim.state.time],
-            "cells": int(n)}) for n in p["grid_cells"]}
+            "cells": int(n), "backend": p["grid_backend"]}) for n in p["grid_cells"]}
 
     def evaluate(self, sim, history, companions):
         from skelsph import eulerian

@@ -23,6 +23,9 @@ METRICS: dict[str, tuple[str, str]] = {
     # hydrostatic_exact
     "pressure_l1": ("1", "mean |p - p_exact| / (rho0 g H) over the fluid"),
     "pressure_linf_interior": ("1", "max |p - p_exact| / (rho0 g H) over fluid 2 support radii below the surface"),
+    "pressure_l1_interpolated": ("1", "pressure_l1 of the pressure's SPH interpolant over the fluid (reported: "
+                                 "what remains without the modes the SPH gradient cannot see)"),
+    "pressure_linf_interior_interpolated": ("1", "pressure_linf_interior of the pressure's SPH interpolant"),
     "bottom_pressure_error": ("1", "|mean p - mean p_exact| / (rho0 g H) in the layer within dx of the floor"),
     "max_speed": ("1", "max |v| / sqrt(g H) after the settling time"),
     # dam_break_martin_moyce

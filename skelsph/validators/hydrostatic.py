@@ -24,6 +24,21 @@ def column_density(case_data: dict, eos):
     return eos.density
 
 
+def interpolate_fluid(state, values: np.ndarray, kernel) -> np.ndarray:
+    """The SPH interpolant of a fluid quantity at each fluid particle, Shepard-normalised over the fluid
+    (sum_j V_j f_j W_ij / sum_j V_j W_ij, V_j = m_j / rho_j, j = i included): exact for a constant field."""
+    from scipy.spatial import cKDTree
+
+    x = state.position[state.fluid]
+    volume = state.mass[state.fluid] / state.density[state.fluid]
+    pairs = cKDTree(x).query_pairs(kernel.support_radius, output_type="ndarray")
+    n = len(x)
+    i = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(n)])
+    j = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(n)])
+    w = volume[j] * kernel.value(np.linalg.norm(x[i] - x[j], axis=1))
+    return np.bincount(i, w * values[j], n) / np.bincount(i, w, n)
+
+
 @register
 class HydrostaticExact(Validator):
     """Fluid at rest in a walled tank: dp/dy = -rho(p) g, whose exact solution for the case's equation of
@@ -39,6 +54,14 @@ class HydrostaticExact(Validator):
       bottom_pressure_error |mean p - mean p_exact| over the fluid layer within dx of the floor
       max_speed             max |v| / sqrt(g H)
       wall_crossings        fluid particles ever found beyond a wall
+      pressure_l1_interpolated, pressure_linf_interior_interpolated (reported, not gated): the same errors
+                            of the pressure's SPH interpolant over the fluid, sum_j V_j p_j W_ij / sum_j V_j W_ij
+                            (the density kernel, V_j = m_j / rho_j). The particle values are what the gates
+                            judge; the interpolant shows how much of their error is a mode the SPH gradient
+                            cannot see. An incompressible solver's pressure is a Lagrange multiplier, and
+                            the checkerboard kappa_i = (-1)^(i+j) of a lattice has sum_j grad W_ij
+                            sin(k . x_ij) = 0 at k = pi / dx: it exerts no force and changes no density, so
+                            no density tolerance removes it (see hydrostatic_column_2d_dfsph.toml).
     """
 
     name = "hydrostatic_exact"
@@ -49,7 +72,7 @@ class HydrostaticExact(Validator):
                          "so a wrong g in the effect is caught (0: the effect's)", check=non_negative),
     }
     metrics = ("pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings",
-               "wall_penetrations")
+               "wall_penetrations", "pressure_l1_interpolated", "pressure_linf_interior_interpolated")
 
     def observe(self, sim):
         return {"t": sim.state.time, "max_speed": observables.max_speed(sim.state),
@@ -64,9 +87,10 @@ class HydrostaticExact(Validator):
         self.floor = b["container_lower"][self.up]
         self.H = params["fill_height"]
 
-    def errors(self, state, eos, g, support):
+    def errors(self, state, eos, g, support, kernel=None):
         """Pressure errors of ``state`` relative to rho0 g H (pure function of the state), against the exact
-        column of the case's equation of state ``eos`` (analytic.hydrostatic_pressure_compressible)."""
+        column of the case's equation of state ``eos`` (analytic.hydrostatic_pressure_compressible); with
+        ``kernel`` (a reference.smoothing_kernels kernel) also those of the pressure's interpolant."""
         y = state.position[state.fluid, self.up] - self.floor
         p = state.pressure[state.fluid]
         rho0 = eos.rest_density
@@ -75,15 +99,20 @@ class HydrostaticExact(Validator):
         err = np.abs(p - exact) / scale
         interior = y < self.H - 2.0 * support
         bottom = y < self.case["sph"]["spacing"]
-        return {
+        out = {
             "pressure_l1": float(err.mean()),
             "pressure_linf_interior": float(err[interior].max()),
             "bottom_pressure_error": float(abs(p[bottom].mean() - exact[bottom].mean()) / scale),
         }
+        if kernel is not None:
+            smooth = np.abs(interpolate_fluid(state, p, kernel) - exact) / scale
+            out["pressure_l1_interpolated"] = float(smooth.mean())
+            out["pressure_linf_interior_interpolated"] = float(smooth[interior].max())
+        return out
 
     def evaluate(self, sim, history, companions):
         g = self.params["gravity"] or float(np.linalg.norm(next(e for e in sim.effects if e.name == "gravity").g))
-        out = self.errors(sim.state, sim.settings.eos, g, sim.settings.support_radius)
+        out = self.errors(sim.state, sim.settings.eos, g, sim.settings.support_radius, sim.settings.density_kernel)
         settled = [h["max_speed"] for h in history if h["t"] >= self.params["settle_time"]]
         out["max_speed"] = float(max(settled) / math.sqrt(g * self.H)) if settled else math.nan
         out.update(wall_metrics(sim))

@@ -48,6 +48,11 @@ def test_py_pde_channel_flow_converges_at_second_order():
     assert 1.8 < eulerian.observed_order([8, 16, 32], errs) < 2.2
 
 
+# py-pde's numpy backend: the same operators as its numba one (results equal to round-off) without the
+# compilation of each grid's stepper (15-35 s a grid on 2 cores, more than these grids' solves)
+NO_GRID_COMPILATION = {"validation.grid_backend": "numpy"}
+
+
 def _run(name, tmp_path, overrides=None):
     """The compiled variant where the case has pairwise effects (its agreement with the reference:
     tests/variants); the effects it lacks (heat conduction, shifting) run the reference's code."""
@@ -63,7 +68,7 @@ def _run(name, tmp_path, overrides=None):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["poiseuille_2d", "couette_2d"])
 def test_channel_flow_against_series_and_py_pde(tmp_path, name):
-    result, m = _run(name, tmp_path)
+    result, m = _run(name, tmp_path, NO_GRID_COMPILATION)
     for label in ("early", "mid", "steady"):  # the issue's bounds, read back from the case file
         assert m[f"rms_error_{label}"]["tolerance"]["max"] <= 0.02
         assert m[f"max_error_{label}"]["tolerance"]["max"] <= 0.03
@@ -75,9 +80,8 @@ def test_channel_flow_against_series_and_py_pde(tmp_path, name):
 
 @pytest.mark.slow
 def test_diffusion_of_a_gaussian(tmp_path):
-    # the two finer grids of the case's three (each grid's py-pde compilation is 15-30 s); the gate on the
-    # grid's error (at the finest, 128^2) is the case's
-    result, m = _run("diffusion_2d", tmp_path, {"validation.grid_cells": [64.0, 128.0]})
+    # the two finer grids of the case's three; the gate on the grid's error (at the finest, 128^2) is the case's
+    result, m = _run("diffusion_2d", tmp_path, {"validation.grid_cells": [64.0, 128.0], **NO_GRID_COMPILATION})
     assert m["scalar_total_change"]["value"] < 1e-12  # the pairwise form conserves the scalar exactly
     assert m["grid_order"]["value"] > 1.5
 
@@ -85,9 +89,8 @@ def test_diffusion_of_a_gaussian(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["advection_rotation_2d", "advection_vortex_2d"])
 def test_advection_particles_keep_mass_and_peak_grids_lose_them(tmp_path, name):
-    # two grids, not the case's three: py-pde compiles each grid's stepper with numba (about 35 s each on 2
-    # cores), and two suffice to see the losses shrink; the report runs all three
-    result, m = _run(name, tmp_path, {"validation.grid_cells": [16.0, 32.0]})
+    # two grids, not the case's three: two suffice to see the losses shrink; the report runs all three
+    result, m = _run(name, tmp_path, {"validation.grid_cells": [16.0, 32.0], **NO_GRID_COMPILATION})
     assert m["mass_change"]["value"] < 1e-12 and m["peak_loss"]["value"] < 1e-12
     grid = result["validator_info"]["grid"]
     # the grid's losses are reported, not bounded; but they must shrink with the grid spacing

@@ -174,3 +174,30 @@ def test_every_metric_of_every_validator_has_a_unit_and_a_meaning():
     assert gate_text(None) == "reported, not gated"
     assert gate_text({"min": 0.9, "max": None, "invariant": False}) == ">= 0.9"
     assert gate_text({"min": None, "max": 0.0, "invariant": True}).startswith("<= 0 (an invariant")
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_checkerboard_pressure_exerts_no_force_and_the_interpolant_removes_it(dim):
+    """Why hydrostatic_exact reports the pressure's interpolant beside the particle values: on the lattice
+    the checkerboard (-1)^(i+j+k) has no SPH gradient (sum_j grad W_ij (-1)^(parity of j) = 0), so an
+    incompressible solver's pressure may carry it unseen. The particle metric sees all of it; the
+    interpolant (Shepard-normalised, the density kernel) a small fraction, and a smooth field is kept."""
+    from reference.smoothing_kernels import lattice_neighbours, make_kernel
+    from skelsph.build import lattice
+    from skelsph.validators.hydrostatic import interpolate_fluid
+
+    dx = 0.02
+    kernel = make_kernel("wendland_c2", (4.0 if dim == 2 else 3.0) * dx, dim)
+    x_ij, _, grad = lattice_neighbours(kernel, dx, dim)
+    parity = (-1.0) ** np.round(x_ij / dx).sum(axis=1)
+    assert np.abs(grad.T @ parity).max() < 1e-9 * np.abs(grad).sum()  # no force from the checkerboard
+    assert np.abs(grad.T @ x_ij[:, -1]).max() > 1.0  # while a linear field has its gradient
+    pts = lattice([0.0] * dim, [0.4] * dim, dx)
+    idx = np.round(pts / dx - 0.5).astype(int).sum(axis=1)
+    smooth = 1.0 - pts[:, -1]
+    board = 0.05 * (-1.0) ** idx
+    state = _lattice_state(pts, dx, 1000.0)
+    inner = np.all((pts > 0.1) & (pts < 0.3), axis=1)  # beyond a support of every edge
+    got = interpolate_fluid(state, smooth + board, kernel)
+    assert np.abs(got - smooth)[inner].max() < 0.02 * 0.05  # 98 % of the checkerboard gone (measured: 99.5 % in 2D, 99.0 % in 3D)
+    assert np.abs(interpolate_fluid(state, smooth, kernel) - smooth)[inner].max() < 1e-9  # a linear field kept

@@ -57,11 +57,19 @@ only while omega lambda_max < 2, lambda_max the largest eigenvalue of diag(alpha
 omega = 1; SPlisHSPlasH's current TimeStepDFSPH uses omega = 0.5 (its pressureSolveIteration). Measured
 on the hydrostatic column's first state (H/dx = 25, walls included): lambda_max = 2.22 with the cubic
 spline at 2 dx (SPlisHSPlasH's neighbourhood: omega = 1 diverges, 0.5 converges), 3.74 at 3 dx, 5.57 with
-Wendland C2 at 4 dx (0.5 diverged: kappa 3e9 after 100 iterations). So by default omega = 1 / lambda_max
+Wendland C2 at 4 dx (0.5 diverged: kappa 3e9 after 100 iterations). So by default omega = f / lambda_max
 of the perfect lattice (``jacobi_lambda_max``): on the lattice, with G(k) = sum_j m grad W_ij
 sin(k . x_ij), the mode e^{ik.x} has eigenvalue |G(k)|^2 / sum_j |m grad W_ij|^2, maximised over the
 Brillouin zone (2.15 and 5.67 for the two kernels above, within 3 % of the measured values; in 3D 2.82
-for the cubic spline at 2 dx, 14.3 for Wendland C2 at 4 dx, whose omega = 0.07 makes the solves slow).
+for the cubic spline at 2 dx, 14.3 for Wendland C2 at 4 dx, whose small omega makes the solves slow).
+A mode of eigenvalue lambda shrinks by |1 - omega lambda| an iteration, so the smooth modes (small
+lambda) want omega large and the sharpest want omega lambda_max < 2; Jacobi's best omega is
+2 / (lambda_min + lambda_max), about 2 / lambda_max here. The factor f = omega lambda_max
+(``relaxation_factor``) is 1.5: a quarter below the bound, for the walled, disordered lambda_max (3 %
+above the lattice's on the column) and the clamp at kappa = 0. Measured on the 2D dam break at a/80
+(12 800 particles, cubic spline at 2 dx, 2 threads, to T = 5): f = 1 took 17.1 density iterations a step
+and 42.9 s; f = 1.5, 9.6 and 30.3 s; f = 1.8, 6.3 and 28.4 s (but 2.4 divergence iterations against 1.1);
+f = 2 diverged in 15 steps. The fronts were the same (mean abs(dZ) 0.031-0.033).
 The unknown is the total kappa of the step, clamped at 0 (a negative pressure would hold surface
 particles together): with that form the warm start is a plain initial value, the previous step's
 kappa (BK17 §4.3: the previous solution is the initial guess; kappa = p / rho does not depend on dt)
@@ -106,8 +114,11 @@ PARAMETERS = {
     "max_iterations_divergence": Param("int", 100, doc="divergence solve: at most this many", check=positive),
     "divergence_solve": Param("bool", True, doc="run the divergence solve (BK17 Algorithm 2)"),
     "relaxation": Param("float", 0.0, doc="omega of the kappa updates (1: BK17 as printed; SPlisHSPlasH 0.5; "
-                        "0: 1 / lambda_max of the kernel's lattice, see the module doc)",
+                        "0: relaxation_factor / lambda_max of the kernel's lattice, see the module doc)",
                         check=lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"),
+    "relaxation_factor": Param("float", 1.5, doc="omega lambda_max where relaxation = 0: Jacobi converges below 2 "
+                               "and is fastest near it (see the module doc)",
+                               check=lambda v: None if 0.0 < v < 2.0 else "must be in (0, 2)"),
     "warm_start": Param("float", 0.5, doc="each solve starts from this fraction of the previous step's kappa "
                         "(BK17 §4.3: 1; SPlisHSPlasH 0.5; 0: from zero)",
                         check=lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"),
@@ -201,7 +212,7 @@ class DivergenceFreeSPH:
         self.max_iterations_v = params["max_iterations_divergence"]
         self.divergence_solve = params["divergence_solve"]
         self.warm_start = params["warm_start"]
-        self.omega = params["relaxation"] or 1.0 / jacobi_lambda_max(density_kernel, spacing, dim)
+        self.omega = params["relaxation"] or params["relaxation_factor"] / jacobi_lambda_max(density_kernel, spacing, dim)
         self.cfl_number = params["cfl_number"]
         self.initial_pressure = params["initial_pressure"]
         self.min_neighbours = params["deficiency_fraction"] * lattice_neighbour_count(density_kernel, spacing, dim)

@@ -38,7 +38,7 @@ def test_alpha_is_the_inverse_diagonal_and_the_lattice_bound_holds():
     bound = jacobi_lambda_max(make_kernel("wendland_c2", 0.08, 2), 0.02, 2)
     assert lam == pytest.approx(bound, rel=0.03)  # walls and the free surface move it by 2 %
     omega = sim.pressure_solver.omega
-    assert omega == pytest.approx(1.0 / bound) and omega * lam < 2.0  # Jacobi's stability bound
+    assert omega == pytest.approx(1.5 / bound) and omega * lam < 2.0  # Jacobi's stability bound, with 22 % to spare
     assert 1.0 * lam > 2.0  # omega = 1 (BK17 as printed) would diverge with this kernel
 
 

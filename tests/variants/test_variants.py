@@ -148,6 +148,31 @@ def test_verlet_lists_equal_a_fresh_search_as_particles_move():
     assert 1 < lists.builds < 12
 
 
+def test_verlet_lists_drop_a_skin_that_lasts_one_step_and_take_it_back_when_the_steps_shrink():
+    """Steps of 0.3 h (DFSPH's CFL steps) outrun a skin of 0.15 h: after one one-step list the lists have
+    no skin (fewer candidates, rebuilt every step); steps of 0.01 h bring the skin back, and the lists
+    last. Every step's pairs are a fresh search's."""
+    from variants.numba.neighbours import VerletLists
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(0.0, 1.0, (3000, 2))
+    lengths, lower, h = np.array([1.0, 0.0]), np.zeros(2), 0.05
+    lists = VerletLists(skin=0.15)
+    skins, candidates = [], []
+    for step in range(24):
+        size = 0.3 if step < 12 else 0.01
+        x = x + rng.uniform(-1, 1, x.shape) * size * h / np.sqrt(2)
+        x[:, 0] %= 1.0
+        got = lists.find(x, h, lengths, lower, None).to_pairs()
+        ref = find_pairs(x, h, lengths, lower, None)
+        assert set(zip(got.i.tolist(), got.j.tolist())) == set(zip(ref.i.tolist(), ref.j.tolist())), step
+        skins.append(lists.current_skin)
+        candidates.append(len(lists.candidates.j))
+    assert skins[0] == 0.15 and set(skins[2:12]) == {0.0}  # the first one-step list, then none
+    assert candidates[5] < 0.8 * candidates[0]  # (1.15)^2 = 1.32 times the candidates with the skin
+    assert skins[-1] == 0.15 and lists.builds < 12 + 1 + 6  # back, and lasting several steps
+
+
 @pytest.mark.parametrize("name,kernel", [("dam_break_2d", "viscosity"), ("dam_break_3d", "viscosity"),
                                          ("poiseuille_2d", "poly6")])
 def test_mueller_viscosity_twin_matches_the_reference(name, kernel):

@@ -391,18 +391,32 @@ class PairLists:
         return CSR(*_filter(self.x, self.support2, self.wrap, self.length, self.offsets, self.j))
 
 
+DEFAULT_SKIN = 0.15  # fraction of the support H: a weakly compressible step moves a particle ~0.01 dx
+
+
 class VerletLists:
     """Candidate lists within H (1 + skin), rebuilt by the cell list only when some particle has moved
     more than skin H / 2 since the last build (then no pair can have entered the support unseen); the
-    loops skip the candidates beyond H, so the pair set they see equals a fresh search's every step."""
+    loops skip the candidates beyond H, so the pair set they see equals a fresh search's every step.
 
-    def __init__(self, skin: float = 0.15):
-        self.skin = skin
+    The skin pays where a list lasts several steps. Where a step moves particles further than skin H / 2
+    (DFSPH's CFL steps move them up to 0.3 dx, twice the 0.15 dx of a 0.15 skin at H = 2 dx) every step
+    rebuilds anyway and the skin only adds candidates, (1 + skin)^d of them. So a list that lasted one
+    step is followed by lists without a skin (rebuilt every step that moves anything), and those by a
+    skinned list again once a step moves no particle further than a quarter of skin H (the skinned list
+    would last two steps). Measured on the 3D dam break at 30k particles (DFSPH, 2 threads, one session):
+    60 steps from t = 0.006 s in 8.7 s without a skin against 12.6 s with 0.15. The choice changes which
+    candidates the loops skip, not the pairs they use."""
+
+    def __init__(self, skin: float = DEFAULT_SKIN):
+        self.skin = skin  # the skin of a list that lasts
+        self.current_skin = skin  # that of the list held now (0 after a one-step list)
         self.built_at = None
         self.active = None
         self.candidates = None
         self.builds = 0
         self.steps = 0
+        self.built_step = 0  # self.steps when the held list was built
 
     def update(self, position, support_radius, periodic_lengths, periodic_lower, active) -> PairLists:
         # a copy: the lists' offsets are those of this evaluation's positions, even when a reference effect
@@ -414,16 +428,25 @@ class VerletLists:
         self.steps += 1
         same_active = (self.active is None and active is None) or (
             self.active is not None and active is not None and np.array_equal(self.active, active))
-        stale = (self.built_at is None or self.built_at.shape != position.shape or not same_active
-                 or _max_displacement(position, self.built_at, periodic, lengths) > 0.5 * self.skin * support_radius)
+        stale = self.built_at is None or self.built_at.shape != position.shape or not same_active
+        if not stale:
+            moved = _max_displacement(position, self.built_at, periodic, lengths)
+            stale = moved > 0.5 * self.current_skin * support_radius
+            if stale and self.skin > 0.0:  # the skin of the next list (see the class doc)
+                if self.current_skin > 0.0 and self.steps - self.built_step == 1:
+                    self.current_skin = 0.0
+                elif self.current_skin == 0.0 and moved <= 0.25 * self.skin * support_radius:
+                    self.current_skin = self.skin
         if stale:
             # one pass into rows of the last build's longest row + 25 % (two passes the first time)
             capacity = int(1.25 * self.candidates.longest) + 4 if self.candidates is not None else 0
-            self.candidates = find_neighbours(position, support_radius * (1.0 + self.skin), periodic_lengths,
-                                              periodic_lower, active, offsets_too=False, capacity=capacity)
+            self.candidates = find_neighbours(position, support_radius * (1.0 + self.current_skin),
+                                              periodic_lengths, periodic_lower, active, offsets_too=False,
+                                              capacity=capacity)
             self.built_at = position.copy()
             self.active = None if active is None else active.copy()
             self.builds += 1
+            self.built_step = self.steps
         c = self.candidates
         return PairLists(c.offsets, c.j, position, bool(periodic.any()), tuple(float(v) for v in lengths),
                          float(support_radius) ** 2, c, self.active)

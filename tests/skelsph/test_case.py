@@ -184,6 +184,7 @@ def test_validate_takes_a_variant(tmp_path):
     assert summary["variant"] == "numba" and summary["cases"]["free_fall"]["variant"] == "numba"
 
 
+@pytest.mark.slow(seconds=25)  # the hand's skeleton and fit
 def test_fluid_from_the_fitted_counts_places_their_sum():
     """count = "fit": the fluid is sum_i n_i lattice cells (n_i = W_i (sqrt(pi) h_i)^d / m), where the
     fitted density is highest; the threshold form places another number. With the mass-conserving fit

@@ -34,15 +34,22 @@ def _run(name, tier, tmp_path):
                     progress=False)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=70)
 def test_hydrostatic_column_converges(tmp_path):
+    """Both tiers pass every gate of the case file (the coarse run is also the case's whole-case check),
+    and the pressure errors fall from H/dx = 25 to 50."""
     coarse, fine = _run("hydrostatic_column_2d", "coarse", tmp_path), _run("hydrostatic_column_2d", "fine", tmp_path)
-    assert fine["passed"], {k: v for k, v in fine["metrics"].items() if v["passed"] is False}
+    for run in (coarse, fine):
+        gated = {k for k, v in run["metrics"].items() if v["tolerance"] is not None}
+        assert {"pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings"} <= gated
+        assert run["passed"], {k: v for k, v in run["metrics"].items() if v["passed"] is False}
+        assert run["variant"] == "numba" and run["wall_crossings"] == 0
+    assert coarse["metrics"]["pressure_l1"]["tolerance"]["max"] <= 0.01
     for metric in ("pressure_l1", "pressure_linf_interior"):
         assert fine["metrics"][metric]["value"] < coarse["metrics"][metric]["value"], metric
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=30)
 def test_poiseuille_converges(tmp_path):
     """The two coarsest resolutions of the case's study (10 and 20 particles across, 2x apart): the
     tiers (25 and 50 across) cost a minute more of make test for the same claim."""

@@ -55,7 +55,7 @@ NO_GRID_COMPILATION = {"validation.grid_backend": "numpy"}
 
 def _run(name, tmp_path, overrides=None):
     """The compiled variant where the case has pairwise effects (its agreement with the reference:
-    tests/variants); the effects it lacks (heat conduction, shifting) run the reference's code."""
+    tests/variants); the effects it lacks (heat conduction) run the reference's code."""
     case = load_case(name, tier="coarse", overrides=overrides)
     result = run_case(case, tmp_path / name, variant="numba", fallback=True, frames=False, progress=False)
     metrics = result["metrics"]
@@ -86,7 +86,7 @@ def test_diffusion_of_a_gaussian(tmp_path):
     assert m["grid_order"]["value"] > 1.5
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=30)
 @pytest.mark.parametrize("name", ["advection_rotation_2d", "advection_vortex_2d"])
 def test_advection_particles_keep_mass_and_peak_grids_lose_them(tmp_path, name):
     # two grids, not the case's three: two suffice to see the losses shrink; the report runs all three
@@ -98,7 +98,7 @@ def test_advection_particles_keep_mass_and_peak_grids_lose_them(tmp_path, name):
     assert losses[0] > losses[-1] > m["peak_loss"]["value"]
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=30)
 def test_taylor_green_with_shifting(tmp_path):
     _, m = _run("taylor_green_2d", tmp_path)
     assert m["umax_rel_error"]["tolerance"]["max"] == 0.05

@@ -17,8 +17,8 @@ from skelsph.run import run_case
 # the step is reported, and the paper's claim that control costs little is benchmarks/test_control_cost.py.
 
 
-def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba"):
-    case = load_case(name, tier="coarse")
+def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba", overrides=None):
+    case = load_case(name, tier="coarse", overrides=overrides)
     result = run_case(case, tmp_path / name, variant=variant, fallback=True, frames=frames, progress=False)
     metrics = result["metrics"]
     for m in expected_metrics:
@@ -42,11 +42,7 @@ def test_free_fall_is_exact(tmp_path):
     assert r["neighbour_searches"] == 0
 
 
-@pytest.mark.slow
-def test_hydrostatic_column_2d(tmp_path):
-    r = run_and_check("hydrostatic_column_2d", tmp_path,
-                      ["pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings"])
-    assert r["metrics"]["pressure_l1"]["tolerance"]["max"] <= 0.01
+# hydrostatic_column_2d: its coarse run is the first half of tests/skelsph/test_convergence.py
 
 
 @pytest.mark.slow
@@ -69,12 +65,12 @@ def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
     assert r["implementations"]["artificial_viscosity_monaghan1992"] == "numba"
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=20)
 def test_hydrostatic_column_3d(tmp_path):
     run_and_check("hydrostatic_column_3d", tmp_path, ["pressure_l1", "max_speed", "wall_crossings"])
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=25)
 def test_dam_break_3d_front_speed(tmp_path):
     r = run_and_check("dam_break_3d", tmp_path, ["front_speed_rel_error", "front_shift", "wall_crossings"])
     assert r["metrics"]["front_speed_rel_error"]["tolerance"]["max"] == 0.15
@@ -91,12 +87,17 @@ def test_sphere_keyframe(tmp_path, name):
     assert m["iou_uncontrolled"]["tolerance"] is None  # reported, not a gate: the targets sit away from the fluid
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=80)
 @pytest.mark.parametrize("name", ["hand_smoke_3d", "hand_liquid_3d", "letters_path_2d"])
 def test_paper_figure_cases(tmp_path, name):
+    """The gated shapes of each paper-figure case. The liquid hand stops one frame after its gated keyframe
+    (0.8 s, the release): its fall onto the floor (0.8-1.1 s, a third of its steps) has no shape gate,
+    and its wall_crossings gate is held by boundary.collision (tests/reference/test_constraints.py and the
+    report's whole run)."""
     gated = {"hand_smoke_3d": ["iou", "iou_later", "part_iou_min"], "hand_liquid_3d": ["iou", "part_iou_min"],
              "letters_path_2d": ["iou", "iou_later", "part_iou_min"]}[name]
-    run_and_check(name, tmp_path, gated + ["mass_change"], frames=True)
+    overrides = {"time.end": 0.84} if name == "hand_liquid_3d" else None
+    run_and_check(name, tmp_path, gated + ["mass_change"], frames=True, overrides=overrides)
     frames = sorted((tmp_path / name / "frames").glob("frame_*.vtp"))  # headless run writes its frames
     assert len(frames) >= 10 and (tmp_path / name / "series.pvd").exists()
     import pyvista as pv  # and the skeletal particles beside them, with the target, for ParaView

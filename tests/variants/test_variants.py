@@ -25,7 +25,7 @@ FLOAT32_MANY_STEPS_RTOL = 1e-4
 
 # canonical cases, and the eulerian channel flows for the viscous no-slip wall path
 CASES = ["free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d",
-         "poiseuille_2d", "couette_2d"]
+         "poiseuille_2d", "couette_2d", "taylor_green_2d"]
 
 
 def _rel(a, b):
@@ -78,6 +78,7 @@ def test_one_step_matches_the_reference(name):
         _compare(ref, var, ONE_STEP_RTOL)
 
 
+@pytest.mark.slow(seconds=70)  # the variant's compilation
 @pytest.mark.parametrize("name,variant", [("dam_break_3d", "numba_fastmath"), ("hydrostatic_column_2d", "numba_float32")])
 def test_labelled_variants_one_and_200_steps(name, variant):
     """numba_fastmath and numba_float32: separate, labelled variants, held to their own tolerances. Each
@@ -104,6 +105,7 @@ def test_labelled_variants_one_and_200_steps(name, variant):
     _compare(ref, var, many)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_2d", "dam_break_3d", "poiseuille_2d"])
 def test_200_steps_stay_with_the_reference(name):
     case = load_case(name, tier="coarse")
@@ -115,12 +117,11 @@ def test_200_steps_stay_with_the_reference(name):
 
 
 def test_a_missing_effect_is_refused_or_falls_back_when_asked():
-    case = load_case("taylor_green_2d", tier="coarse")
-    with pytest.raises(CaseError, match="particle_shifting_sun2017.*--fallback"):
+    case = load_case("diffusion_2d", tier="coarse")
+    with pytest.raises(CaseError, match="heat_conduction_cleary1999.*--fallback"):
         build(case, "numba")
     sim = build(case, "numba", fallback=True)
-    assert sim.implementations["particle_shifting_sun2017"] == "reference"
-    assert sim.implementations["pressure_monaghan1992"] == "numba"
+    assert sim.implementations["heat_conduction_cleary1999"] == "reference"
     ref = build(case)
     ref.step(case["time"]["end"])
     sim.step(case["time"]["end"])

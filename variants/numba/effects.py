@@ -17,6 +17,7 @@ import numpy as np
 
 from reference.effects.artificial_viscosity_monaghan1992 import SINGULARITY_GUARD as AV_GUARD
 from reference.effects.artificial_viscosity_monaghan1992 import ArtificialViscosityMonaghan1992
+from reference.effects.particle_shifting_sun2017 import ParticleShiftingSun2017
 from reference.effects.pressure_monaghan1992 import PressureMonaghan1992
 from reference.effects.pressure_mueller2003 import PressureMueller2003
 from reference.effects.viscosity_morris1997 import SINGULARITY_GUARD as MORRIS_GUARD
@@ -26,7 +27,7 @@ from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
 
 from .jit import njit, njit_inline, njit_parallel, prange
-from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args
+from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
 from .neighbours import pair_offset
 
 MONAGHAN, MUELLER = 0, 1
@@ -291,6 +292,90 @@ class ViscosityMueller2003Numba(ViscosityMueller2003):
                                   np.ascontiguousarray(ctx.viscous_velocity), self.mu, *laplacian_args(self.kernel))
 
 
+@njit_inline
+def _power(x, n, whole):
+    """x^n; by products when n is a whole number ``whole`` >= 0 (pow() costs twice the rest of the pair)."""
+    if whole < 0:
+        return x**n
+    out = 1.0
+    for _ in range(whole):
+        out *= x
+    return out
+
+
+@njit_parallel
+def _particle_shift(offsets, nbr, x, wrap, length, support2, rows, volume, kid, k, H, w_dx, tensile_r, tensile_n,
+                    whole_n, scale, cap, velocity, correct):
+    """reference ParticleShiftingSun2017.shift on the fluid rows: grad C_i = sum_j V_j [1 + R (W_ij /
+    W(dx))^n] grad_i W_ij (Lind 2012 eq. 8), dr_i = -scale grad C_i capped at ``cap`` (m); with
+    ``correct`` the Taylor step u_i += sum_j V_j (u_j - u_i) (grad_i W_ij . dr_i) (Lind 2012 §3.2), every
+    du from the velocities before any is added (as the reference). Returns dr (n, d), m; walls 0."""
+    n, d = len(offsets) - 1, len(length)
+    dr = np.zeros((n, d))
+    du = np.zeros((n, d))
+    for row in prange(len(rows)):
+        i = rows[row]
+        g0, g1, g2 = 0.0, 0.0, 0.0
+        for q in range(offsets[i], offsets[i + 1]):
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            r = np.sqrt(d2)
+            tensile = tensile_r * _power(value(kid, k, H, r) / w_dx, tensile_n, whole_n)
+            f = volume[j] * (1.0 + tensile) * gradient_factor(kid, k, H, r)
+            g0 += f * r0
+            g1 += f * r1
+            g2 += f * r2
+        s0, s1, s2 = -scale * g0, -scale * g1, -scale * g2
+        norm = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        if norm > cap:
+            c = cap / norm
+            s0, s1, s2 = s0 * c, s1 * c, s2 * c
+        _store(dr, i, s0, s1, s2)
+    if correct:
+        for row in prange(len(rows)):
+            i = rows[row]
+            s0, s1 = dr[i, 0], dr[i, 1]
+            s2 = dr[i, 2] if d == 3 else 0.0
+            a0, a1, a2 = 0.0, 0.0, 0.0
+            for q in range(offsets[i], offsets[i + 1]):
+                j = nbr[q]
+                r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+                if d2 >= support2:
+                    continue
+                f = volume[j] * gradient_factor(kid, k, H, np.sqrt(d2)) * (r0 * s0 + r1 * s1 + r2 * s2)
+                a0 += f * (velocity[j, 0] - velocity[i, 0])
+                a1 += f * (velocity[j, 1] - velocity[i, 1])
+                if d == 3:
+                    a2 += f * (velocity[j, 2] - velocity[i, 2])
+            _store(du, i, a0, a1, a2)
+        for row in prange(len(rows)):
+            i = rows[row]
+            for c in range(d):
+                velocity[i, c] += du[i, c]
+    return dr
+
+
+class ParticleShiftingSun2017Numba(ParticleShiftingSun2017):
+    def shift(self, ctx, velocity):
+        st = ctx.state
+        p = self.params
+        kernel = ctx.density_kernel
+        w_dx = float(kernel.value(np.array([self.spacing]))[0])
+        mach = p["reference_speed"] / float(ctx.eos.sound_speed)
+        scale = p["coefficient"] * mach * (2.0 * self.smoothing_length) ** 2
+        v = np.ascontiguousarray(velocity)
+        n = float(p["tensile_n"])
+        whole = int(n) if n.is_integer() and 0 <= n <= 16 else -1
+        dr = _particle_shift(*ctx.lists.args, ctx.fluid_rows, st.mass / ctx.density, *kernel_args(kernel), w_dx,
+                             float(p["tensile_r"]), n, whole, scale, p["max_shift"] * self.spacing, v,
+                             bool(p["correct_velocity"]))
+        if v is not velocity:
+            velocity[...] = v
+        return dr
+
+
 @njit_parallel
 def _control_pairs_within(xc, hc, x):
     """reference SkeletalControl.pairs_within: (c, j) with |x_c - x_j| < h_c, c-major, j ascending."""
@@ -552,6 +637,7 @@ FUSABLE_PRESSURE = (PressureMonaghan1992Numba, PressureMueller2003Numba)
 
 COMPILED = {cls.name: cls for cls in (PressureMonaghan1992Numba, PressureMueller2003Numba,
                                       ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba,
-                                      ViscosityMueller2003Numba, SurfaceTensionMueller2003Numba, SkeletalControlNumba)}
+                                      ViscosityMueller2003Numba, SurfaceTensionMueller2003Numba, SkeletalControlNumba,
+                                      ParticleShiftingSun2017Numba)}
 # effects without neighbour sums: a few vector operations on the state, the same code in every variant
 PAIRLESS = ("gravity", "velocity_damping")

@@ -56,5 +56,10 @@ njit = numba.njit(**FLAGS)
 # small helpers called once per pair (kernels, pair offsets): inlined into the loops at numba's IR level;
 # called as functions they cost about three times the loop's own arithmetic (measured at 2D 100k)
 njit_inline = numba.njit(inline="always", **FLAGS)
-njit_parallel = numba.njit(parallel=True, **FLAGS)
+# only the explicit prange loops run in parallel: numba's other conversions (array expressions, np.zeros,
+# reductions such as a.max()) would each become a parallel region of its own, compiled as a separate
+# gufunc (a third of the compile time of the neighbour search) for work that is a small part of a step
+PARALLEL = {"prange": True, "numpy": False, "reduction": False, "setitem": False, "comprehension": False,
+            "stencil": False, "fusion": False, "inplace_binop": False}
+njit_parallel = numba.njit(parallel=PARALLEL, **FLAGS)
 prange = numba.prange

@@ -181,8 +181,10 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
     xs = np.empty_like(position)  # positions and activity in cell order
     acts = np.empty(n, np.bool_)
     for s in prange(n):
-        xs[s] = position[order[s]]
-        acts[s] = active[order[s]]
+        o = order[s]
+        for k in range(d):
+            xs[s, k] = position[o, k]
+        acts[s] = active[o]
     cell_active = np.zeros(len(start) - 1, np.int64)
     for s in range(n):
         if acts[s]:
@@ -192,7 +194,7 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
         buf = np.empty(n * capacity, np.int64)
         for s in prange(n):
             i = order[s]
-            counts[i] = _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+            counts[i] = _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
                                buf, dummy_r, dummy_d, s * capacity, BUFFER, capacity)
         counted = True
         longest = counts.max() if n else 0
@@ -203,12 +205,14 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
             out_j = np.empty(offsets[n], np.int64)
             for s in prange(n):
                 i = order[s]
-                out_j[offsets[i]:offsets[i + 1]] = buf[s * capacity:s * capacity + counts[i]]
+                b = s * capacity
+                for q in range(counts[i]):
+                    out_j[offsets[i] + q] = buf[b + q]
             return offsets, out_j, dummy_r, dummy_d, longest
     if not counted:
         for s in prange(n):
             i = order[s]
-            counts[i] = _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+            counts[i] = _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
                                dummy_j, dummy_r, dummy_d, 0, COUNT, 0)
     offsets = np.zeros(n + 1, np.int64)
     for i in range(n):
@@ -220,7 +224,7 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
     out_d = np.empty(mo, position.dtype)
     for s in prange(n):
         i = order[s]
-        _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
+        _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
                out_j, out_r, out_d, offsets[i], EXACT, 0)
     return offsets, out_j, out_r, out_d, counts.max() if n else 0
 

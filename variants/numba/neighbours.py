@@ -190,6 +190,8 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
         if acts[s]:
             cell_active[cells[order[s]]] += 1
     counted = False
+    # _visit(np.int64(s), ...): a prange index is typed uint64 inside the parallel region and int64 outside,
+    # so passing s itself compiles each _visit specialisation twice
     if capacity > 0 and not offsets_too:
         buf = np.empty(n * capacity, np.int64)
         for s in prange(n):

@@ -133,6 +133,31 @@ def test_unknown_variant_is_refused():
         build(load_case("free_fall"), "numba_float16")
 
 
+@pytest.mark.parametrize("capacity", [4, 30, 400])
+@pytest.mark.parametrize("dim,periodic", [(2, None), (3, None), (2, [1.0, 0.0]), (3, [1.0, 0.0, 0.3]), (2, [0.1, 1.0]),
+                                          (3, [0.0, 1.0, 0.0])])
+def test_buffered_search_finds_the_reference_pairs(dim, periodic, capacity):
+    """The rebuild path of the Verlet lists (j only, rows of ``capacity`` slots; a row that does not fit
+    falls back to counting first): the reference's pairs, each row in the order of the exact search, with
+    periodic axes of 1 to 14 cells (axis 0 wrapping cell by cell) and inactive particles."""
+    rng = np.random.default_rng(10 * dim + capacity)
+    n = 2000
+    x = rng.uniform(0.0, 1.0, (n, dim))
+    lengths = None if periodic is None else np.array(periodic)
+    if lengths is not None:
+        for k in range(dim):
+            if lengths[k] > 0:
+                x[:, k] = rng.uniform(0.0, lengths[k], n)
+    h = 0.07 if dim == 2 else 0.15
+    active = rng.uniform(size=n) > 0.3
+    lower = None if lengths is None else np.zeros(dim)
+    exact = find_neighbours(x, h, lengths, lower, active)
+    got = find_neighbours(x, h, lengths, lower, active, offsets_too=False, capacity=capacity)
+    assert np.array_equal(exact.offsets, got.offsets) and np.array_equal(exact.j, got.j)
+    ref = find_pairs(x, h, lengths, lower, active)
+    assert set(zip(ref.i.tolist(), ref.j.tolist())) == set(zip(got.to_pairs().i.tolist(), got.j.tolist()))
+
+
 def test_verlet_lists_equal_a_fresh_search_as_particles_move():
     from variants.numba.neighbours import VerletLists
 

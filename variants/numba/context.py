@@ -20,7 +20,7 @@ from reference.boundaries import BoundaryAdami2012
 
 from .jit import njit, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
-from .dfsph import compact_gradients, jacobi_velocity, residual, update, wall_weights
+from .dfsph import jacobi_velocity, residual, setup, update, wall_weights
 from .neighbours import CSR, PairLists, VerletLists, pair_offset
 
 
@@ -181,63 +181,14 @@ def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, 
 
 
 @njit_parallel
-def dfsph_factor_sums(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, kid, k, H):
-    """Per fluid row (reference.context.StepContext.dfsph_factor_sums, BK17 eq. 11):
-    |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 (kg^2/m^(2d+2)), and the neighbour count."""
-    n, d = len(offsets) - 1, len(length)
-    denominator = np.zeros(n)
-    counts = np.zeros(n)
-    for row in prange(len(rows)):
-        i = rows[row]
-        g0, g1, g2, square, count = 0.0, 0.0, 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2:
-                continue
-            f = mass[j] * gradient_factor(kid, k, H, np.sqrt(d2))
-            a0, a1, a2 = f * r0, f * r1, f * r2
-            g0 += a0
-            g1 += a1
-            g2 += a2
-            if fluid[j]:
-                square += a0 * a0 + a1 * a1 + (a2 * a2 if d == 3 else 0.0)
-            count += 1.0
-        denominator[i] = g0 * g0 + g1 * g1 + (g2 * g2 if d == 3 else 0.0) + square
-        counts[i] = count
-    return denominator, counts
-
-
-@njit_parallel
-def candidate_gradients(offsets, nbr, x, wrap, length, support2, rows, kid, k, H):
-    """grad_i W_ij (1/m^(d+1)) of every candidate of the fluid rows, 0 beyond the support: computed once a
-    step, read by every iteration of the DFSPH solves (SPlisHSPlasH's precomputeValues)."""
-    d = len(length)
-    g = np.zeros((len(nbr), d))
-    for row in prange(len(rows)):
-        i = rows[row]
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2:
-                continue
-            f = gradient_factor(kid, k, H, np.sqrt(d2))
-            g[q, 0] = f * r0
-            g[q, 1] = f * r1
-            if d == 3:
-                g[q, 2] = f * r2
-    return g
-
-
-@njit_parallel
-def divergence_stored(offsets, nbr, rows, mass, v, g):
-    """sum_j m_j (v_i - v_j) . grad_i W_ij over the stored candidate gradients ``g``, fluid rows; kg/m^3/s."""
+def divergence_stored(offsets, end, nbr, rows, mass, v, g):
+    """sum_j m_j (v_i - v_j) . grad_i W_ij over the stored pairs (rows offsets[i]:end[i]), fluid rows; kg/m^3/s."""
     n, d = len(offsets) - 1, g.shape[1]
     out = np.zeros(n)
     for row in prange(len(rows)):
         i = rows[row]
         s = 0.0
-        for q in range(offsets[i], offsets[i + 1]):
+        for q in range(offsets[i], end[i]):
             j = nbr[q]
             dot = (v[i, 0] - v[j, 0]) * g[q, 0] + (v[i, 1] - v[j, 1]) * g[q, 1]
             if d == 3:
@@ -248,14 +199,14 @@ def divergence_stored(offsets, nbr, rows, mass, v, g):
 
 
 @njit_parallel
-def stiffness_acceleration_stored(offsets, nbr, rows, mass, kr, g):
-    """a_i = -sum_j m_j (k_i + k_j) grad_i W_ij over the stored candidate gradients, fluid rows; m/s^2."""
+def stiffness_acceleration_stored(offsets, end, nbr, rows, mass, kr, g):
+    """a_i = -sum_j m_j (k_i + k_j) grad_i W_ij over the stored pairs (rows offsets[i]:end[i]), fluid rows; m/s^2."""
     n, d = len(offsets) - 1, g.shape[1]
     a = np.zeros((n, d))
     for row in prange(len(rows)):
         i = rows[row]
         a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
+        for q in range(offsets[i], end[i]):
             f = -mass[nbr[q]] * (kr[i] + kr[nbr[q]])
             a0 += f * g[q, 0]
             a1 += f * g[q, 1]
@@ -402,37 +353,39 @@ class NumbaStepContext(StepContext):
 
     # ---- operators of reference.dfsph (formulas in reference.context) ---------------------------------
     @cached_property
+    def _dfsph_setup(self):
+        """rho, the factor sums and the stored pairs of this step in one compiled pass (``dfsph.setup``)."""
+        st = self.state
+        return setup(*self.lists.args, st.fluid, st.mass, *kernel_args(self.density_kernel))
+
+    @cached_property
     def dfsph_density(self):
         self._mark("dfsph_density")
-        return summation_density(*self.lists.args, self.state.mass, *kernel_args(self.density_kernel))
+        return self._dfsph_setup[0]
 
     @cached_property
     def dfsph_factor_sums(self):
         self._mark("dfsph_factors")
-        st = self.state
-        return dfsph_factor_sums(*self.lists.args, self.fluid_rows, st.fluid, st.mass, *kernel_args(self.density_kernel))
-
-    @cached_property
-    def dfsph_gradients(self):
-        """The candidates' kernel gradients of this step (``candidate_gradients``), shared by the solves'
-        iterations: each iteration then reads them instead of evaluating the kernel again."""
-        self._mark("dfsph_gradients")
-        return candidate_gradients(*self.lists.args, self.fluid_rows, *kernel_args(self.density_kernel))
+        return self._dfsph_setup[1], self._dfsph_setup[2]
 
     @cached_property
     def dfsph_pairs(self):
-        """(offsets, j, grad W) of the fluid rows' pairs within the support (``dfsph.compact_gradients``):
-        what the solves' iterations sum over (the candidates beyond it, a third to a half of them, add 0)."""
-        offsets, nbr = self.lists.args[:2]
-        return compact_gradients(offsets, nbr, self.fluid_rows, self.dfsph_gradients)
+        """(offsets, end, j, grad W): the fluid rows' pairs within the support, row i at offsets[i]:end[i],
+        with their kernel gradients, computed once a step (``dfsph.setup``; SPlisHSPlasH's precomputeValues)
+        and read by every iteration of the solves instead of evaluating the kernel again (the candidates
+        beyond the support, a third to a half of them with a skin, add 0 and are left out)."""
+        self._mark("dfsph_gradients")
+        _, _, _, end, j, g = self._dfsph_setup
+        return self.lists.offsets, end, j, g
 
     def velocity_divergence(self, velocity):
-        offsets, nbr, g = self.dfsph_pairs
-        return divergence_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity), g)
+        offsets, end, nbr, g = self.dfsph_pairs
+        return divergence_stored(offsets, end, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity), g)
 
     def stiffness_acceleration(self, k):
-        offsets, nbr, g = self.dfsph_pairs
-        return stiffness_acceleration_stored(offsets, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k), g)
+        offsets, end, nbr, g = self.dfsph_pairs
+        return stiffness_acceleration_stored(offsets, end, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
+                                             g)
 
     def dfsph_jacobi(self, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
         """reference.dfsph.DivergenceFreeSPH._solve, compiled (variants/numba/dfsph.py); None (the reference
@@ -443,7 +396,7 @@ class NumbaStepContext(StepContext):
         if walls and type(b) is not BoundaryAdami2012:
             return None
         rho = self.dfsph_density
-        off, nbr, g = self.dfsph_pairs
+        off, end, nbr, g = self.dfsph_pairs
         x_args = self.lists.args
         wall_rows = np.flatnonzero(~fluid) if walls else np.zeros(0, np.int64)
         gravity = np.asarray(b.body_acceleration(st.time) if (walls and body_force) else np.zeros(st.dim), dtype=np.float64)
@@ -454,11 +407,12 @@ class NumbaStepContext(StepContext):
         rows = self.fluid_rows
         v0 = np.ascontiguousarray(st.velocity, dtype=np.float64).copy()
         alpha, mass, rho0 = solver.alpha, st.mass, solver.rest_density
+        uniform = bool(len(mass)) and bool(np.all(mass == mass[0]))
         iterations = 0
         while True:
-            v = (jacobi_velocity(kappa, rho, rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2, off, nbr, g, mass,
-                                 v0, dt) if np.any(kappa) else v0)
-            source, err = residual(off, nbr, g, mass, v, rows, rho, kappa, dt, rho0, scale, density)
+            v = (jacobi_velocity(kappa, rho, rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2, off, end, nbr, g,
+                                 mass, uniform, v0, dt) if np.any(kappa) else v0)
+            source, err = residual(off, end, nbr, g, mass, uniform, v, rows, rho, kappa, dt, rho0, scale, density)
             if density:
                 error = float(err[fluid].mean()) if np.any(fluid) else 0.0
             else:

@@ -12,11 +12,13 @@ One iteration of the reference, for the stiffness kappa (m^2/s^2) of this step's
 ``jacobi_velocity`` makes the first two lines, ``residual`` the third or fourth (and each particle's
 complementarity error, whose mean numpy takes as the reference does, so the stopping test sees the same
 number), ``update`` the last. The sums run over the step's pairs within the support, kept once a step
-with their kernel gradients (``compact_gradients``: the Verlet candidates beyond the support, whose
-gradient is 0, left out) and, for the walls, over each wall particle's fluid neighbours with W_wf and
+with their kernel gradients (``setup``, which also makes the density and the stiffness-factor sums: the
+Verlet candidates beyond the support, whose gradient is 0, left out; row i at off[i]:end[i]) and, for the walls, over each wall particle's fluid neighbours with W_wf and
 its body-force term rho_f (g . r_wf) W_wf (``wall_weights``). The arithmetic is the reference operators'
 in the same order, so a step agrees with the reference's to rounding and takes the same iterations
-(tests/variants/test_variants.py).
+(tests/variants/test_variants.py). ``uniform``: every particle has the mass of the first (the cases' lattices),
+so m_j is that number rather than a load per pair (a fifth of these loops' time in 3D at 30k particles;
+the product is the same).
 """
 
 from __future__ import annotations
@@ -24,39 +26,68 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import njit_parallel, prange
-from .kernels import value
+from .kernels import gradient_factor, value
 from .neighbours import pair_offset
 
 
 @njit_parallel
-def compact_gradients(offsets, nbr, rows, g):
-    """The rows ``rows`` of the candidate lists (offsets, nbr) with their stored gradients ``g``, less
-    the candidates whose gradient is 0 (beyond the support, or r = 0): (offsets, j, grad W), the other
-    rows empty. Order within a row kept."""
-    n, d = len(offsets) - 1, g.shape[1]
-    counts = np.zeros(n, np.int64)
-    for r in prange(len(rows)):
-        i = rows[r]
-        c = 0
+def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
+    """The step's set-up sums in one pass over the candidates (each loop before it computed r_ij, |r_ij| and
+    a kernel again: four passes, a sixth of a step in 3D at 30k particles):
+
+        rho_i           = m_i W(0) + sum_j m_j W_ij, every row              (context.summation_density)
+        denominator_i   = |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2,
+        neighbours_i    = the count of j within the support, fluid rows   (reference.context dfsph_factor_sums)
+        (j, grad W_ij)  of the fluid rows' candidates whose gradient is not 0 (beyond the support or r = 0),
+                        row i at offsets[i]:end[i] of the candidate-sized arrays, order kept; other rows empty
+
+    Each sum is taken in the order and with the operations of the loop it replaces, so the values are the
+    same to the bit. Returns rho, denominator, neighbours, end, j, grad W."""
+    n, d = len(offsets) - 1, len(length)
+    rho = np.empty(n)
+    denominator = np.zeros(n)
+    neighbours = np.zeros(n)
+    end = np.empty(n, np.int64)
+    out_j = np.empty(len(nbr), np.int64)
+    out_g = np.empty((len(nbr), d))
+    w0 = value(kid, k, H, 0.0)
+    for i in prange(n):
+        s = mass[i] * w0
+        row = fluid[i]
+        w = offsets[i]
+        g0, g1, g2, square, count = 0.0, 0.0, 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
-            if g[q, 0] != 0.0 or g[q, 1] != 0.0 or (d == 3 and g[q, d - 1] != 0.0):
-                c += 1
-        counts[i] = c
-    out_off = np.zeros(n + 1, np.int64)
-    for i in range(n):
-        out_off[i + 1] = out_off[i] + counts[i]
-    out_j = np.empty(out_off[n], np.int64)
-    out_g = np.empty((out_off[n], d))
-    for r in prange(len(rows)):
-        i = rows[r]
-        w = out_off[i]
-        for q in range(offsets[i], offsets[i + 1]):
-            if g[q, 0] != 0.0 or g[q, 1] != 0.0 or (d == 3 and g[q, d - 1] != 0.0):
-                out_j[w] = nbr[q]
-                for m in range(d):
-                    out_g[w, m] = g[q, m]
+            j = nbr[q]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
+            if d2 >= support2:
+                continue
+            r = np.sqrt(d2)
+            s += mass[j] * value(kid, k, H, r)
+            if not row:
+                continue
+            gf = gradient_factor(kid, k, H, r)
+            f = mass[j] * gf
+            a0, a1, a2 = f * r0, f * r1, f * r2
+            g0 += a0
+            g1 += a1
+            g2 += a2
+            if fluid[j]:
+                square += a0 * a0 + a1 * a1 + (a2 * a2 if d == 3 else 0.0)
+            count += 1.0
+            e0, e1, e2 = gf * r0, gf * r1, gf * r2
+            if e0 != 0.0 or e1 != 0.0 or (d == 3 and e2 != 0.0):
+                out_j[w] = j
+                out_g[w, 0] = e0
+                out_g[w, 1] = e1
+                if d == 3:
+                    out_g[w, 2] = e2
                 w += 1
-    return out_off, out_j, out_g
+        rho[i] = s
+        end[i] = w
+        if row:
+            denominator[i] = g0 * g0 + g1 * g1 + (g2 * g2 if d == 3 else 0.0) + square
+            neighbours[i] = count
+    return rho, denominator, neighbours, end, out_j, out_g
 
 
 @njit_parallel
@@ -106,7 +137,7 @@ def wall_weights(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, gra
 
 @njit_parallel
 def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0_squared,
-                    off, nbr, g, mass, v0, dt):
+                    off, end, nbr, g, mass, uniform, v0, dt):
     """v = v0 + dt a^p(kappa) (m/s): the fluid's k = kappa / rho, the walls' from their extrapolated
     pressure, then the symmetric pressure acceleration on the fluid rows (walls keep v0)."""
     n, d = len(kappa), v0.shape[1]
@@ -123,11 +154,13 @@ def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_t
         p = s / w_total[w] if w_total[w] > 0.0 else 0.0
         k[w] = max(p, 0.0) / rho0_squared
     v = v0.copy()
+    m0 = mass[0]
     for r in prange(len(fluid_rows)):
         i = fluid_rows[r]
         a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(off[i], off[i + 1]):
-            f = -mass[nbr[q]] * (k[i] + k[nbr[q]])
+        for q in range(off[i], end[i]):
+            j = nbr[q]
+            f = -(m0 if uniform else mass[j]) * (k[i] + k[j])
             a0 += f * g[q, 0]
             a1 += f * g[q, 1]
             if d == 3:
@@ -140,22 +173,23 @@ def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_t
 
 
 @njit_parallel
-def residual(off, nbr, g, mass, v, fluid_rows, rho, kappa, dt, rest_density, source_scale, density):
+def residual(off, end, nbr, g, mass, uniform, v, fluid_rows, rho, kappa, dt, rest_density, source_scale, density):
     """(source, error) per particle: the density residual (``density``: e = rho* - rho0 with rho* = rho +
     dt D rho / Dt) or the divergence one (e = D rho / Dt), source e / source_scale (dt^2 or dt); error = |e| where kappa > 0, else max(e, 0) (reference
     .dfsph.complementarity_error before its mean). Walls: 0."""
     n, d = len(kappa), v.shape[1]
     source = np.zeros(n)
     error = np.zeros(n)
+    m0 = mass[0]
     for r in prange(len(fluid_rows)):
         i = fluid_rows[r]
         s = 0.0
-        for q in range(off[i], off[i + 1]):
+        for q in range(off[i], end[i]):
             j = nbr[q]
             dot = (v[i, 0] - v[j, 0]) * g[q, 0] + (v[i, 1] - v[j, 1]) * g[q, 1]
             if d == 3:
                 dot += (v[i, 2] - v[j, 2]) * g[q, 2]
-            s += mass[j] * dot
+            s += (m0 if uniform else mass[j]) * dot
         e = rho[i] + dt * s - rest_density if density else s
         source[i] = e / source_scale
         error[i] = abs(e) if kappa[i] > 0.0 else max(e, 0.0)

@@ -81,6 +81,20 @@ def _bin(position, lower, cell, ncell, periodic, length):
     return cells, start, order
 
 
+@njit_inline
+def minimum_image(r, L):
+    """r - L round(r / L) (reference.neighbours) for |r| < 3 L / 2, as a branch: a positions' difference on an
+    axis wrapped into [lower, lower + L) is below L. The same floating-point result (r - L * (+-1.0) is r -+ L
+    exactly, r - L * 0.0 is r), except at |r| = L / 2, where both images are equally near and rounding picks
+    one; without the division and the rounding call it took a third less time in the 3D dam break's search
+    (periodic depth)."""
+    if r > 0.5 * L:
+        return r - L
+    if r < -0.5 * L:
+        return r + L
+    return r
+
+
 @njit
 def _axis_range(c, nc, periodic):
     """Cells to visit along one axis, as offsets from c: -1..1 clipped to the grid on a bounded axis;
@@ -143,11 +157,11 @@ def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, act
                     r2 = xi2 - xs[t, 2] if d == 3 else 0.0
                     if wrap:
                         if p0:
-                            r0 -= L0 * np.round(r0 / L0)
+                            r0 = minimum_image(r0, L0)
                         if p1:
-                            r1 -= L1 * np.round(r1 / L1)
+                            r1 = minimum_image(r1, L1)
                         if p2:
-                            r2 -= L2 * np.round(r2 / L2)
+                            r2 = minimum_image(r2, L2)
                     dist2 = r0 * r0 + r1 * r1 + r2 * r2
                     # self excluded, and pairs of two inactive particles
                     keep = (dist2 < support2) & (t != s) & (act_i | acts[t])
@@ -163,6 +177,131 @@ def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, act
                                 out_r[q, 2] = r2
                             out_d[q] = np.sqrt(dist2)
                     count += 1 if keep else 0
+    return count
+
+
+@njit_inline
+def _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, p0, p1, p2, L0, L1, L2, wrap, act_i, acts, buf, base, count, room,
+          slots, length):
+    """_visit_buffer's inner loop over the sorted particles t0..t1-1: every candidate's t written at base +
+    count, count advanced only where it is kept (|r| < H, not s itself, and for an inactive s only active
+    t). ``room``: count + (t1 - t0) fits the row, so no slot is clamped; without it a candidate goes to
+    slot min(count, slots - 1), the row's last one (the search then starts again: the row was too long). The common case (an active row,
+    no periodic axis, room) has a loop of its own without branches, and an active row with room one with
+    the periodic axes' branches only: numba does not unswitch loops."""
+    d = len(length)
+    if act_i and room and not wrap:
+        for t in range(t0, t1):
+            r0 = xi0 - xs[t, 0]
+            r1 = xi1 - xs[t, 1]
+            r2 = xi2 - xs[t, 2] if d == 3 else 0.0
+            buf[base + count] = t
+            count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & (t != s) else 0
+        return count
+    if act_i and room:
+        for t in range(t0, t1):
+            r0 = xi0 - xs[t, 0]
+            r1 = xi1 - xs[t, 1]
+            r2 = xi2 - xs[t, 2] if d == 3 else 0.0
+            if p0:
+                r0 = minimum_image(r0, L0)
+            if p1:
+                r1 = minimum_image(r1, L1)
+            if p2:
+                r2 = minimum_image(r2, L2)
+            buf[base + count] = t
+            count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & (t != s) else 0
+        return count
+    if room:  # an inactive row: its active neighbours only
+        for t in range(t0, t1):
+            r0 = xi0 - xs[t, 0]
+            r1 = xi1 - xs[t, 1]
+            r2 = xi2 - xs[t, 2] if d == 3 else 0.0
+            if p0:
+                r0 = minimum_image(r0, L0)
+            if p1:
+                r1 = minimum_image(r1, L1)
+            if p2:
+                r2 = minimum_image(r2, L2)
+            buf[base + count] = t
+            count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & acts[t] else 0
+        return count
+    for t in range(t0, t1):
+        r0 = xi0 - xs[t, 0]
+        r1 = xi1 - xs[t, 1]
+        r2 = xi2 - xs[t, 2] if d == 3 else 0.0
+        if wrap:
+            if p0:
+                r0 = minimum_image(r0, L0)
+            if p1:
+                r1 = minimum_image(r1, L1)
+            if p2:
+                r2 = minimum_image(r2, L2)
+        near = r0 * r0 + r1 * r1 + r2 * r2 < support2
+        buf[base + min(count, slots - 1)] = t
+        if act_i:
+            count += 1 if near and t != s else 0
+        else:
+            count += 1 if near and acts[t] else 0
+    return count
+
+
+@njit
+def _visit_buffer(s, xs, support2, ncell, periodic, length, cells_sorted, start, acts, cell_active, buf, base,
+                  slots):
+    """The BUFFER mode of _visit, written for speed (it is most of a list rebuild): the kept candidates'
+    indices t in the cell order (not the particles' own: the compaction maps them) at buf[base:base + count],
+    the row of ``slots`` slots; returns the whole count (the row is right while count < slots). The cells
+    c0 - 1 .. c0 + 1 of one row of cells are consecutive in the cell order unless axis 0 wraps there, so
+    their particles are one range of the sorted particles: 3^(d-1) loops instead of 3^d. Measured on a
+    jittered 3D lattice of 30k particles, one thread: 15 ms for the bare scan against 31 ms with a
+    particle-order lookup, an activity test and a clamped slot per candidate, which this form keeps out of
+    the loop (the test of acts[t] only for inactive rows, the clamp only where a range might not fit)."""
+    d = len(length)
+    n0 = ncell[0]
+    n1 = ncell[1]
+    n2 = ncell[2] if d == 3 else 1
+    rem = cells_sorted[s]
+    c0 = rem % n0
+    rem //= n0
+    c1 = rem % n1
+    c2 = rem // n1 if d == 3 else 0
+    p0, p1 = periodic[0], periodic[1]
+    p2 = periodic[2] if d == 3 else False
+    wrap = p0 or p1 or p2
+    lo0, hi0 = _axis_range(c0, n0, p0)
+    lo1, hi1 = _axis_range(c1, n1, p1)
+    lo2, hi2 = _axis_range(c2, n2, p2) if d == 3 else (0, 0)
+    merged = c0 + lo0 >= 0 and c0 + hi0 <= n0 - 1
+    passes = 1 if merged else hi0 - lo0 + 1
+    xi0 = xs[s, 0]
+    xi1 = xs[s, 1]
+    xi2 = xs[s, 2] if d == 3 else 0.0
+    L0, L1 = length[0], length[1]
+    L2 = length[d - 1] if d == 3 else 0.0
+    act_i = acts[s]
+    count = 0
+    for o2 in range(lo2, hi2 + 1):
+        k2 = (c2 + o2) % n2 if p2 else c2 + o2
+        for o1 in range(lo1, hi1 + 1):
+            k1 = (c1 + o1) % n1 if p1 else c1 + o1
+            row = n0 * (k1 + n1 * k2)
+            for o0 in range(passes):
+                if merged:
+                    first, last = row + c0 + lo0, row + c0 + hi0
+                else:
+                    first = row + (c0 + lo0 + o0) % n0
+                    last = first
+                if not act_i:
+                    some = 0
+                    for c in range(first, last + 1):
+                        some += cell_active[c]
+                    if some == 0:
+                        continue
+                t0, t1 = start[first], start[last + 1]
+                room = count + (t1 - t0) < slots
+                count = _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, p0, p1, p2, L0, L1, L2, wrap, act_i, acts,
+                              buf, base, count, room, slots, length)
     return count
 
 
@@ -193,23 +332,31 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
     # _visit(np.int64(s), ...): a prange index is typed uint64 inside the parallel region and int64 outside,
     # so passing s itself compiles each _visit specialisation twice
     if capacity > 0 and not offsets_too:
-        buf = np.empty(n * capacity, np.int64)
+        # a row of capacity + the most particles of 3 consecutive cells: a range of candidates always fits
+        # after a row of fewer than capacity kept ones (so _scan clamps no slot)
+        most = 0
+        for c in range(len(start) - 1):
+            most = max(most, start[c + 1] - start[c])
+        slots = capacity + 3 * most
+        buf = np.empty(n * slots, np.int32)  # cell-order indices
+        cells_sorted = np.empty(n, np.int64)
+        for s in range(n):
+            cells_sorted[s] = cells[order[s]]
         for s in prange(n):
-            i = order[s]
-            counts[i] = _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
-                               buf, dummy_r, dummy_d, s * capacity, BUFFER, capacity)
+            counts[order[s]] = _visit_buffer(np.int64(s), xs, support2, ncell, periodic, length, cells_sorted, start,
+                                             acts, cell_active, buf, s * slots, slots)
         counted = True
         longest = counts.max() if n else 0
-        if longest < capacity:  # (one scratch slot per row)
+        if longest < capacity:
             offsets = np.zeros(n + 1, np.int64)
             for i in range(n):
                 offsets[i + 1] = offsets[i] + counts[i]
             out_j = np.empty(offsets[n], np.int64)
             for s in prange(n):
                 i = order[s]
-                b = s * capacity
+                b = s * slots
                 for q in range(counts[i]):
-                    out_j[offsets[i] + q] = buf[b + q]
+                    out_j[offsets[i] + q] = order[buf[b + q]]
             return offsets, out_j, dummy_r, dummy_d, longest
     if not counted:
         for s in prange(n):
@@ -274,13 +421,13 @@ def pair_offset(x, i, j, wrap, length):
         r2 = x[i, 2] - x[j, 2]
     if wrap:
         if length[0] > 0.0:
-            r0 -= length[0] * np.round(r0 / length[0])
+            r0 = minimum_image(r0, length[0])
         if length[1] > 0.0:
-            r1 -= length[1] * np.round(r1 / length[1])
+            r1 = minimum_image(r1, length[1])
         if d == 3:
             L2 = length[d - 1]  # (a constant index 2 would not type in the 2D compilation)
             if L2 > 0.0:
-                r2 -= L2 * np.round(r2 / L2)
+                r2 = minimum_image(r2, L2)
     return r0, r1, r2, r0 * r0 + r1 * r1 + r2 * r2
 
 

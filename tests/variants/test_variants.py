@@ -134,12 +134,14 @@ def test_unknown_variant_is_refused():
 
 
 @pytest.mark.parametrize("capacity", [4, 30, 400])
-@pytest.mark.parametrize("dim,periodic", [(2, None), (3, None), (2, [1.0, 0.0]), (3, [1.0, 0.0, 0.3]), (2, [0.1, 1.0]),
-                                          (3, [0.0, 1.0, 0.0])])
-def test_buffered_search_finds_the_reference_pairs(dim, periodic, capacity):
+@pytest.mark.parametrize("dim,periodic,outside", [(2, None, 0), (3, None, 0), (2, [1.0, 0.0], 0), (3, [1.0, 0.0, 0.3], 0),
+                                                  (2, [0.1, 1.0], 0), (3, [0.0, 1.0, 0.0], 0), (3, [0.0, 1.0, 0.0], 5)])
+def test_buffered_search_finds_the_reference_pairs(dim, periodic, outside, capacity):
     """The rebuild path of the Verlet lists (j only, rows of ``capacity`` slots; a row that does not fit
     falls back to counting first): the reference's pairs, each row in the order of the exact search, with
-    periodic axes of 1 to 14 cells (axis 0 wrapping cell by cell) and inactive particles."""
+    periodic axes of 1 to 14 cells (axis 0 wrapping cell by cell; the images fixed per neighbour cell,
+    or per pair where the axis has fewer than 3 cells or ``outside`` particles lie beyond the box) and
+    inactive particles."""
     rng = np.random.default_rng(10 * dim + capacity)
     n = 2000
     x = rng.uniform(0.0, 1.0, (n, dim))
@@ -148,6 +150,8 @@ def test_buffered_search_finds_the_reference_pairs(dim, periodic, capacity):
         for k in range(dim):
             if lengths[k] > 0:
                 x[:, k] = rng.uniform(0.0, lengths[k], n)
+        k = int(np.flatnonzero(lengths)[0])
+        x[:outside, k] = -0.01 * lengths[k]  # not wrapped into the box: the per-pair image
     h = 0.07 if dim == 2 else 0.15
     active = rng.uniform(size=n) > 0.3
     lower = None if lengths is None else np.zeros(dim)

@@ -51,9 +51,20 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
     out_j = np.empty(len(nbr), np.int64)
     out_g = np.empty((len(nbr), d))
     w0 = value(kid, k, H, 0.0)
-    for i in prange(n):
+    walls = np.flatnonzero(~fluid)
+    for r in prange(len(walls)):  # the wall rows' density (their rows hold fluid candidates only)
+        i = walls[r]
         s = mass[i] * w0
-        row = fluid[i]
+        for q in range(offsets[i], offsets[i + 1]):
+            d2 = pair_offset(x, i, nbr[q], wrap, length)[3]
+            if d2 < support2:
+                s += mass[nbr[q]] * value(kid, k, H, np.sqrt(d2))
+        rho[i] = s
+        end[i] = offsets[i]
+    rows = np.flatnonzero(fluid)  # a loop of their own: the threads share them evenly (walls cost less)
+    for r in prange(len(rows)):
+        i = rows[r]
+        s = mass[i] * w0
         w = offsets[i]
         g0, g1, g2, square, count = 0.0, 0.0, 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
@@ -61,11 +72,9 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
             if d2 >= support2:
                 continue
-            r = np.sqrt(d2)
-            s += mass[j] * value(kid, k, H, r)
-            if not row:
-                continue
-            gf = gradient_factor(kid, k, H, r)
+            rr = np.sqrt(d2)
+            s += mass[j] * value(kid, k, H, rr)
+            gf = gradient_factor(kid, k, H, rr)
             f = mass[j] * gf
             a0, a1, a2 = f * r0, f * r1, f * r2
             g0 += a0
@@ -84,9 +93,8 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
                 w += 1
         rho[i] = s
         end[i] = w
-        if row:
-            denominator[i] = g0 * g0 + g1 * g1 + (g2 * g2 if d == 3 else 0.0) + square
-            neighbours[i] = count
+        denominator[i] = g0 * g0 + g1 * g1 + (g2 * g2 if d == 3 else 0.0) + square
+        neighbours[i] = count
     return rho, denominator, neighbours, end, out_j, out_g
 
 

@@ -181,64 +181,47 @@ def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, act
 
 
 @njit_inline
-def _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, p0, p1, p2, L0, L1, L2, wrap, act_i, acts, buf, base, count, room,
-          slots, length):
+def _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, sh0, sh1, sh2, shifted, m0, m1, m2, L0, L1, L2, act_i, acts, buf,
+          base, count, room, slots, length):
     """_visit_buffer's inner loop over the sorted particles t0..t1-1: every candidate's t written at base +
     count, count advanced only where it is kept (|r| < H, not s itself, and for an inactive s only active
-    t). ``room``: count + (t1 - t0) fits the row, so no slot is clamped; without it a candidate goes to
-    slot min(count, slots - 1), the row's last one (the search then starts again: the row was too long). The common case (an active row,
-    no periodic axis, room) has a loop of its own without branches, and an active row with room one with
-    the periodic axes' branches only: numba does not unswitch loops."""
+    t). r = (x_s - x_t) + sh on the axes whose image this range fixes (``shifted``: sh is -L, 0 or L for
+    the whole range), the minimum image pair by pair on the periodic axes m0..m2 it does not. ``room``:
+    count + (t1 - t0) fits the row, so no slot is clamped; without it a candidate goes to slot
+    min(count, slots - 1), the row's last one (the search then starts again: the row was too long). The
+    common cases (an active row with room, no per-pair image) have loops of their own without branches:
+    numba does not unswitch loops."""
     d = len(length)
-    if act_i and room and not wrap:
+    mi = m0 or m1 or m2
+    if act_i and room and not mi:
+        if shifted:
+            for t in range(t0, t1):
+                r0 = (xi0 - xs[t, 0]) + sh0
+                r1 = (xi1 - xs[t, 1]) + sh1
+                r2 = (xi2 - xs[t, 2]) + sh2 if d == 3 else 0.0
+                buf[base + count] = t
+                count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & (t != s) else 0
+            return count
         for t in range(t0, t1):
             r0 = xi0 - xs[t, 0]
             r1 = xi1 - xs[t, 1]
             r2 = xi2 - xs[t, 2] if d == 3 else 0.0
             buf[base + count] = t
             count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & (t != s) else 0
-        return count
-    if act_i and room:
-        for t in range(t0, t1):
-            r0 = xi0 - xs[t, 0]
-            r1 = xi1 - xs[t, 1]
-            r2 = xi2 - xs[t, 2] if d == 3 else 0.0
-            if p0:
-                r0 = minimum_image(r0, L0)
-            if p1:
-                r1 = minimum_image(r1, L1)
-            if p2:
-                r2 = minimum_image(r2, L2)
-            buf[base + count] = t
-            count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & (t != s) else 0
-        return count
-    if room:  # an inactive row: its active neighbours only
-        for t in range(t0, t1):
-            r0 = xi0 - xs[t, 0]
-            r1 = xi1 - xs[t, 1]
-            r2 = xi2 - xs[t, 2] if d == 3 else 0.0
-            if p0:
-                r0 = minimum_image(r0, L0)
-            if p1:
-                r1 = minimum_image(r1, L1)
-            if p2:
-                r2 = minimum_image(r2, L2)
-            buf[base + count] = t
-            count += 1 if (r0 * r0 + r1 * r1 + r2 * r2 < support2) & acts[t] else 0
         return count
     for t in range(t0, t1):
-        r0 = xi0 - xs[t, 0]
-        r1 = xi1 - xs[t, 1]
-        r2 = xi2 - xs[t, 2] if d == 3 else 0.0
-        if wrap:
-            if p0:
+        r0 = (xi0 - xs[t, 0]) + sh0
+        r1 = (xi1 - xs[t, 1]) + sh1
+        r2 = (xi2 - xs[t, 2]) + sh2 if d == 3 else 0.0
+        if mi:
+            if m0:
                 r0 = minimum_image(r0, L0)
-            if p1:
+            if m1:
                 r1 = minimum_image(r1, L1)
-            if p2:
+            if m2:
                 r2 = minimum_image(r2, L2)
         near = r0 * r0 + r1 * r1 + r2 * r2 < support2
-        buf[base + min(count, slots - 1)] = t
+        buf[base + (count if room else min(count, slots - 1))] = t
         if act_i:
             count += 1 if near and t != s else 0
         else:
@@ -246,17 +229,34 @@ def _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, p0, p1, p2, L0, L1, L2, wrap, 
     return count
 
 
+@njit_inline
+def _shift(raw, nc, L, on):
+    """The image offset of the cells at raw index ``raw`` (before wrapping) on an axis whose image a cell
+    fixes (``on``): L below the grid (those cells hold the particles near the far end), -L above it, else 0."""
+    if not on:
+        return 0.0
+    if raw < 0:
+        return L
+    if raw >= nc:
+        return -L
+    return 0.0
+
+
 @njit
-def _visit_buffer(s, xs, support2, ncell, periodic, length, cells_sorted, start, acts, cell_active, buf, base,
-                  slots):
+def _visit_buffer(s, xs, support2, ncell, periodic, shiftable, length, cells_sorted, start, acts, cell_active, buf,
+                  base, slots):
     """The BUFFER mode of _visit, written for speed (it is most of a list rebuild): the kept candidates'
     indices t in the cell order (not the particles' own: the compaction maps them) at buf[base:base + count],
     the row of ``slots`` slots; returns the whole count (the row is right while count < slots). The cells
     c0 - 1 .. c0 + 1 of one row of cells are consecutive in the cell order unless axis 0 wraps there, so
-    their particles are one range of the sorted particles: 3^(d-1) loops instead of 3^d. Measured on a
-    jittered 3D lattice of 30k particles, one thread: 15 ms for the bare scan against 31 ms with a
-    particle-order lookup, an activity test and a clamped slot per candidate, which this form keeps out of
-    the loop (the test of acts[t] only for inactive rows, the clamp only where a range might not fit)."""
+    their particles are one range of the sorted particles: 3^(d-1) loops instead of 3^d. On a periodic axis
+    of 3 or more cells whose positions all lie in [lower, lower + L) (``shiftable``), a neighbour cell
+    reached across the boundary holds only particles whose minimum image is r + L (or r - L): the same
+    floating-point r as minimum_image for every pair within the support (r + L is r - (-L)), without a
+    test per pair. Measured on a jittered 3D lattice of 30k particles, one thread: 15 ms for the bare
+    scan against 31 ms with a particle-order lookup, an activity test and a clamped slot per candidate,
+    which this form keeps out of the loop (the test of acts[t] only for inactive rows, the clamp only
+    where a range might not fit); on the 3D dam break (periodic depth) the per-pair image cost 5 of 28 ms."""
     d = len(length)
     n0 = ncell[0]
     n1 = ncell[1]
@@ -268,7 +268,10 @@ def _visit_buffer(s, xs, support2, ncell, periodic, length, cells_sorted, start,
     c2 = rem // n1 if d == 3 else 0
     p0, p1 = periodic[0], periodic[1]
     p2 = periodic[2] if d == 3 else False
-    wrap = p0 or p1 or p2
+    f0, f1 = shiftable[0], shiftable[1]
+    f2 = shiftable[2] if d == 3 else False
+    shifted = f0 or f1 or f2
+    m0, m1, m2 = p0 and not f0, p1 and not f1, p2 and not f2
     lo0, hi0 = _axis_range(c0, n0, p0)
     lo1, hi1 = _axis_range(c1, n1, p1)
     lo2, hi2 = _axis_range(c2, n2, p2) if d == 3 else (0, 0)
@@ -283,15 +286,19 @@ def _visit_buffer(s, xs, support2, ncell, periodic, length, cells_sorted, start,
     count = 0
     for o2 in range(lo2, hi2 + 1):
         k2 = (c2 + o2) % n2 if p2 else c2 + o2
+        sh2 = _shift(c2 + o2, n2, L2, f2)
         for o1 in range(lo1, hi1 + 1):
             k1 = (c1 + o1) % n1 if p1 else c1 + o1
+            sh1 = _shift(c1 + o1, n1, L1, f1)
             row = n0 * (k1 + n1 * k2)
             for o0 in range(passes):
                 if merged:
                     first, last = row + c0 + lo0, row + c0 + hi0
+                    sh0 = 0.0
                 else:
                     first = row + (c0 + lo0 + o0) % n0
                     last = first
+                    sh0 = _shift(c0 + lo0 + o0, n0, L0, f0)
                 if not act_i:
                     some = 0
                     for c in range(first, last + 1):
@@ -300,13 +307,14 @@ def _visit_buffer(s, xs, support2, ncell, periodic, length, cells_sorted, start,
                         continue
                 t0, t1 = start[first], start[last + 1]
                 room = count + (t1 - t0) < slots
-                count = _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, p0, p1, p2, L0, L1, L2, wrap, act_i, acts,
-                              buf, base, count, room, slots, length)
+                count = _scan(t0, t1, s, xi0, xi1, xi2, xs, support2, sh0, sh1, sh2, shifted, m0, m1, m2, L0, L1, L2,
+                              act_i, acts, buf, base, count, room, slots, length)
     return count
 
 
 @njit_parallel
-def _search(position, support, ncell, periodic, length, cells, start, order, active, offsets_too, capacity):
+def _search(position, support, ncell, periodic, shiftable, length, cells, start, order, active, offsets_too,
+            capacity):
     """The lists, in cell order (neighbouring particles are processed together). With ``capacity`` > 0
     (j only): one pass writing each row into a buffer of that many slots, then a compaction; a row that
     does not fit (the counts are still exact) sends it to the second pass of the general path: count, then
@@ -343,8 +351,8 @@ def _search(position, support, ncell, periodic, length, cells, start, order, act
         for s in range(n):
             cells_sorted[s] = cells[order[s]]
         for s in prange(n):
-            counts[order[s]] = _visit_buffer(np.int64(s), xs, support2, ncell, periodic, length, cells_sorted, start,
-                                             acts, cell_active, buf, s * slots, slots)
+            counts[order[s]] = _visit_buffer(np.int64(s), xs, support2, ncell, periodic, shiftable, length, cells_sorted,
+                                             start, acts, cell_active, buf, s * slots, slots)
         counted = True
         longest = counts.max() if n else 0
         if longest < capacity:
@@ -401,7 +409,11 @@ def find_neighbours(position: np.ndarray, support_radius: float, periodic_length
             cell[k] = support_radius
     act = np.ones(n, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
     cells, start, order = _bin(position, lower, cell, ncell, periodic, lengths)
-    offsets, j, r, dist, longest = _search(position, float(support_radius), ncell, periodic,
+    # the periodic axes on which a neighbour cell fixes the image (_visit_buffer): 3 or more cells, and every
+    # position wrapped into the box, as the domain constraint leaves them
+    shiftable = np.array([bool(periodic[k] and ncell[k] >= 3 and n and position[:, k].min() >= lower[k]
+                               and position[:, k].max() < lower[k] + lengths[k]) for k in range(d)], dtype=np.bool_)
+    offsets, j, r, dist, longest = _search(position, float(support_radius), ncell, periodic, shiftable,
                                           tuple(float(v) for v in lengths), cells, start, order, act, offsets_too,
                                           int(capacity))
     return CSR(offsets, j, r, dist, int(longest))

@@ -44,10 +44,9 @@ def _compare(ref, var, rtol):
     assert ref.state.time == pytest.approx(var.state.time, rel=rtol)
 
 
-@pytest.mark.parametrize("dim,periodic", [(2, None), (3, None), (2, [1.0, 0.0]), (3, [1.0, 0.0, 0.3]), (2, [0.1, 1.0])])
-def test_cell_list_finds_the_reference_pairs(dim, periodic):
-    rng = np.random.default_rng(dim)
-    n = 2000
+def _scattered(dim, periodic, seed, n=2000):
+    """n random points in the unit box (periodic axes: in [0, L)), their periods, support and activity."""
+    rng = np.random.default_rng(seed)
     x = rng.uniform(0.0, 1.0, (n, dim))
     lengths = None if periodic is None else np.array(periodic)
     if lengths is not None:
@@ -57,6 +56,12 @@ def test_cell_list_finds_the_reference_pairs(dim, periodic):
     h = 0.07 if dim == 2 else 0.15
     active = rng.uniform(size=n) > 0.3
     lower = None if lengths is None else np.zeros(dim)
+    return x, lengths, lower, h, active
+
+
+@pytest.mark.parametrize("dim,periodic", [(2, None), (3, None), (2, [1.0, 0.0]), (3, [1.0, 0.0, 0.3]), (2, [0.1, 1.0])])
+def test_cell_list_finds_the_reference_pairs(dim, periodic):
+    x, lengths, lower, h, active = _scattered(dim, periodic, dim)
     ref = find_pairs(x, h, lengths, lower, active)
     csr = find_neighbours(x, h, lengths, lower, active)
     got = csr.to_pairs()
@@ -142,19 +147,10 @@ def test_buffered_search_finds_the_reference_pairs(dim, periodic, outside, capac
     periodic axes of 1 to 14 cells (axis 0 wrapping cell by cell; the images fixed per neighbour cell,
     or per pair where the axis has fewer than 3 cells or ``outside`` particles lie beyond the box) and
     inactive particles."""
-    rng = np.random.default_rng(10 * dim + capacity)
-    n = 2000
-    x = rng.uniform(0.0, 1.0, (n, dim))
-    lengths = None if periodic is None else np.array(periodic)
+    x, lengths, lower, h, active = _scattered(dim, periodic, 10 * dim + capacity)
     if lengths is not None:
-        for k in range(dim):
-            if lengths[k] > 0:
-                x[:, k] = rng.uniform(0.0, lengths[k], n)
         k = int(np.flatnonzero(lengths)[0])
         x[:outside, k] = -0.01 * lengths[k]  # not wrapped into the box: the per-pair image
-    h = 0.07 if dim == 2 else 0.15
-    active = rng.uniform(size=n) > 0.3
-    lower = None if lengths is None else np.zeros(dim)
     exact = find_neighbours(x, h, lengths, lower, active)
     got = find_neighbours(x, h, lengths, lower, active, offsets_too=False, capacity=capacity)
     assert np.array_equal(exact.offsets, got.offsets) and np.array_equal(exact.j, got.j)

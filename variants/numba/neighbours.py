@@ -106,20 +106,17 @@ def _axis_range(c, nc, periodic):
     return max(-1, -c), min(1, nc - 1 - c)
 
 
-COUNT, BUFFER, EXACT = 0, 1, 2  # what _visit does with the neighbours it finds
+COUNT, EXACT = 0, 2  # what _visit does with the neighbours it finds (the buffered rebuild: _visit_buffer)
 
 
 @njit
 def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active, out_j, out_r, out_d,
-           base, mode, capacity):
-    """The neighbours of particle i (= order[s]): COUNT them, or write j into a row of ``capacity`` slots
-    at ``base`` (BUFFER: branch-free, the test |r_ij| < H is a coin flip for the branch predictor; every
-    candidate is written, the next one overwrites it unless it was kept, so the row is right only while
-    count < capacity: one slot is scratch), or write j (and r_ij, |r_ij| if out_d is not empty) at
-    ``base`` (EXACT). Returns the whole count. ``xs`` and ``acts`` are the positions and activity in cell order, so each cell's
-    particles are contiguous in memory; an inactive (wall) particle skips the cells without active
-    particles, since it pairs only with those. ``length`` is a tuple (the dimension a compile-time
-    constant, as in pair_offset)."""
+           base, mode):
+    """The neighbours of particle i (= order[s]): COUNT them, or write j (and r_ij, |r_ij| if out_d is not
+    empty) at ``base`` (EXACT). Returns the whole count. ``xs`` and ``acts`` are the positions and activity
+    in cell order, so each cell's particles are contiguous in memory; an inactive (wall) particle skips the
+    cells without active particles, since it pairs only with those. ``length`` is a tuple (the dimension a
+    compile-time constant, as in pair_offset)."""
     d = len(length)
     n0 = ncell[0]
     n1 = ncell[1]
@@ -165,9 +162,7 @@ def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, act
                     dist2 = r0 * r0 + r1 * r1 + r2 * r2
                     # self excluded, and pairs of two inactive particles
                     keep = (dist2 < support2) & (t != s) & (act_i | acts[t])
-                    if mode == BUFFER:
-                        out_j[base + min(count, capacity - 1)] = order[t]
-                    elif mode == EXACT and keep:
+                    if mode == EXACT and keep:
                         q = base + count
                         out_j[q] = order[t]
                         if out_d.shape[0] > 0:  # (candidate lists keep j only)
@@ -245,7 +240,7 @@ def _shift(raw, nc, L, on):
 @njit
 def _visit_buffer(s, xs, support2, ncell, periodic, shiftable, length, cells_sorted, start, acts, cell_active, buf,
                   base, slots):
-    """The BUFFER mode of _visit, written for speed (it is most of a list rebuild): the kept candidates'
+    """The Verlet rebuild's one pass, written for speed (it is most of a rebuild): the kept candidates'
     indices t in the cell order (not the particles' own: the compaction maps them) at buf[base:base + count],
     the row of ``slots`` slots; returns the whole count (the row is right while count < slots). The cells
     c0 - 1 .. c0 + 1 of one row of cells are consecutive in the cell order unless axis 0 wraps there, so
@@ -370,7 +365,7 @@ def _search(position, support, ncell, periodic, shiftable, length, cells, start,
         for s in prange(n):
             i = order[s]
             counts[i] = _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
-                               dummy_j, dummy_r, dummy_d, 0, COUNT, 0)
+                               dummy_j, dummy_r, dummy_d, 0, COUNT)
     offsets = np.zeros(n + 1, np.int64)
     for i in range(n):
         offsets[i + 1] = offsets[i] + counts[i]
@@ -382,7 +377,7 @@ def _search(position, support, ncell, periodic, shiftable, length, cells, start,
     for s in prange(n):
         i = order[s]
         _visit(np.int64(s), i, xs, support2, ncell, periodic, length, cells, start, order, acts, cell_active,
-               out_j, out_r, out_d, offsets[i], EXACT, 0)
+               out_j, out_r, out_d, offsets[i], EXACT)
     return offsets, out_j, out_r, out_d, counts.max() if n else 0
 
 

@@ -95,6 +95,20 @@ def minimum_image(r, L):
     return r
 
 
+@njit_inline
+def _cell_index(cell, ncell, length):
+    """The grid's cell counts and the cell's index on each axis (n2 = 1, c2 = 0 in 2D) from its linear index
+    c0 + n0 (c1 + n1 c2); ``length`` only gives the dimension at compile time."""
+    d = len(length)
+    n0, n1 = ncell[0], ncell[1]
+    n2 = ncell[2] if d == 3 else 1
+    c0 = cell % n0
+    rest = cell // n0
+    c1 = rest % n1
+    c2 = rest // n1 if d == 3 else 0
+    return n0, n1, n2, c0, c1, c2
+
+
 @njit
 def _axis_range(c, nc, periodic):
     """Cells to visit along one axis, as offsets from c: -1..1 clipped to the grid on a bounded axis;
@@ -118,14 +132,7 @@ def _visit(s, i, xs, support2, ncell, periodic, length, cells, start, order, act
     cells without active particles, since it pairs only with those. ``length`` is a tuple (the dimension a
     compile-time constant, as in pair_offset)."""
     d = len(length)
-    n0 = ncell[0]
-    n1 = ncell[1]
-    n2 = ncell[2] if d == 3 else 1
-    rem = cells[i]
-    c0 = rem % n0
-    rem //= n0
-    c1 = rem % n1
-    c2 = rem // n1 if d == 3 else 0
+    n0, n1, n2, c0, c1, c2 = _cell_index(cells[i], ncell, length)
     p0, p1 = periodic[0], periodic[1]
     p2 = periodic[2] if d == 3 else False
     wrap = p0 or p1 or p2
@@ -253,14 +260,7 @@ def _visit_buffer(s, xs, support2, ncell, periodic, shiftable, length, cells_sor
     which this form keeps out of the loop (the test of acts[t] only for inactive rows, the clamp only
     where a range might not fit); on the 3D dam break (periodic depth) the per-pair image cost 5 of 28 ms."""
     d = len(length)
-    n0 = ncell[0]
-    n1 = ncell[1]
-    n2 = ncell[2] if d == 3 else 1
-    rem = cells_sorted[s]
-    c0 = rem % n0
-    rem //= n0
-    c1 = rem % n1
-    c2 = rem // n1 if d == 3 else 0
+    n0, n1, n2, c0, c1, c2 = _cell_index(cells_sorted[s], ncell, length)
     p0, p1 = periodic[0], periodic[1]
     p2 = periodic[2] if d == 3 else False
     f0, f1 = shiftable[0], shiftable[1]

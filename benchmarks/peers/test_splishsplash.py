@@ -104,14 +104,14 @@ TTS_SCENES = [s for s in os.environ.get("SKELSPH_TTS_SCENES", "2d_3k").split(","
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-@pytest.mark.parametrize("method", ["dfsph"])
+@pytest.mark.parametrize("method", ["wcsph", "dfsph"])
 @pytest.mark.parametrize("scene", TTS_SCENES)
 def test_splishsplash_time_to_solution(benchmark, scene, method, threads, tmp_path):
-    """The peer's half of benchmarks/test_time_to_solution.py: SPlisHSPlasH's DFSPH (its defaults, see
-    splishsplash_scene.time_to_solution) from rest to T = 5 on the same scene and spacing, its front
-    judged by the suite's own dam-break validator and gates (skelsph.studies.time_to_solution
-    .peer_front_errors). Run both files in one session to compare (SKELSPH_TTS_SCENES selects the scenes
-    for both)."""
+    """The peer's half of benchmarks/test_time_to_solution.py: SPlisHSPlasH's WCSPH (the fixed step
+    splishsplash_scene.DT) and DFSPH (its defaults; both in splishsplash_scene.time_to_solution) from
+    rest to T = 5 (3D: T = 4) on the same scene and spacing, its front judged by the suite's own dam-break
+    validator and gates (skelsph.studies.time_to_solution.peer_front_errors). Run both files in one
+    session to compare (SKELSPH_TTS_SCENES selects the scenes for both)."""
     from skelsph.studies.time_to_solution import SCENES as TTS, peer_front_errors, table
 
     if scene not in TTS:

@@ -4,7 +4,8 @@
 fastest variant that passes it: the numba variant where every effect of the case has a compiled twin
 (equivalent to the reference to rtol 1e-10, tests/variants/test_variants.py), the reference otherwise; a case
 whose numba run fails its gates is run again with the reference and both verdicts are recorded (up to
-``REFERENCE_RERUN_MAX`` particle-steps; a larger one records the skipped rerun).
+``REFERENCE_RERUN_MAX`` particle-steps, DFSPH's Jacobi passes counted (``rerun_cost``); a larger one records
+the skipped rerun).
 ``build_report`` draws the page from saved run directories only, so ``--from-results`` needs no
 simulation. The page is rendered from Jinja2 templates in ``skelsph/report/templates``.
 
@@ -34,10 +35,23 @@ METRIC_CHANGE = 0.10  # relative change of a metric value flagged as a regressio
 TIME_CHANGE = 0.25  # wall time growth flagged (these machines are shared and noisy: be generous)
 CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at least this much faster
 # A case the fast variant fails is run again with the reference only up to this many particle-steps (fluid
-# and wall particles: the reference's pair loops visit both; about 100 s of the reference): beyond it the rerun would cost the report tens of
-# minutes, and the variant's agreement with the reference is tested on short runs of the same physics
-# (tests/variants, tests/skelsph/test_obstacles.py). The skipped rerun is recorded in metrics.json.
+# and wall particles: the reference's pair loops visit both; about 100 s of the reference): beyond it the
+# rerun would cost the report tens of minutes, and the variant's agreement with the reference is tested on
+# short runs of the same physics (tests/variants, tests/skelsph/test_obstacles.py). The skipped rerun is
+# recorded in metrics.json. A DFSPH step makes one pass over the pairs per Jacobi iteration beside the
+# step's own, so its particle-steps count (1 + iterations a step) times (``rerun_cost``). Measured at the
+# coarse tier (2026-12-18): the 3D hydrostatic column, 2.0e6 particle-steps at 24.2 passes a step (4.9e7),
+# took the reference 208 s; the 2D one, 8.9e5 at 57.6 (5.1e7), 106 s; the Kleefsman scene (1.0e8), 148 s.
 REFERENCE_RERUN_MAX = 2.0e7
+
+
+def rerun_cost(metrics: dict) -> float:
+    """What a reference rerun of the run whose metrics.json is ``metrics`` costs, in particle-steps of the
+    weakly compressible solver: n_particles x n_steps, times (1 + density and divergence iterations a step)
+    where the run's pressure solver iterates (DFSPH)."""
+    solver = metrics.get("pressure_solver") or {}
+    passes = 1.0 + solver.get("density_iterations_per_step", 0.0) + solver.get("divergence_iterations_per_step", 0.0)
+    return metrics["n_particles"] * metrics["n_steps"] * passes
 # the report runs float64 code held to the reference at rtol 1e-10; numba_fastmath and numba_float32 are
 # labelled variants with looser contracts, compared in the sweeps but not used for the report's verdicts
 REPORT_VARIANTS = variant_specs(exact_only=True)  # the report's verdicts: variants exact to rounding
@@ -84,12 +98,12 @@ def _run_case(name: str, tier: str, out: str, variant: tuple[str, bool], threads
     variant, fallback = variant  # threads: parallel cases share the cores
     case = load_case(name, tier=tier)
     r = run_case(case, Path(out) / name, variant=variant, progress=False, fallback=fallback, threads=threads)
-    particle_steps = r["n_particles"] * r["n_steps"]
-    if not r["passed"] and variant != "reference" and particle_steps > REFERENCE_RERUN_MAX:
+    cost = rerun_cost(r)
+    if not r["passed"] and variant != "reference" and cost > REFERENCE_RERUN_MAX:
         from skelsph.output import write_json
 
-        r["reference_rerun"] = (f"skipped: {particle_steps:.3g} particle-steps, beyond the report's "
-                                f"{REFERENCE_RERUN_MAX:.3g} for a reference rerun")
+        r["reference_rerun"] = (f"skipped: {cost:.3g} particle-steps (pair passes included), beyond the "
+                                f"report's {REFERENCE_RERUN_MAX:.3g} for a reference rerun")
         write_json(Path(out) / name / "metrics.json", r)
     elif not r["passed"] and variant != "reference":  # the fastest variant did not pass: the reference decides
         first = {"variant": variant, "passed": False, "metrics": r["metrics"], "wall_seconds": r["wall_seconds"]}

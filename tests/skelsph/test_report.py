@@ -138,8 +138,12 @@ def test_from_results_takes_one_run_folder_named_anyhow_and_hides_empty_sections
     assert 'id="summary"' in html
 
 
-@pytest.mark.parametrize("n_particles,reruns", [(1000, True), (10**6, False)])
-def test_a_failed_fast_run_is_rerun_with_the_reference_only_within_the_budget(monkeypatch, tmp_path, n_particles, reruns):
+@pytest.mark.parametrize("n_particles,iterations,reruns", [(1000, None, True), (10**6, None, False),
+                                                       (1000, 10.0, True), (1000, 25.0, False)])
+def test_a_failed_fast_run_is_rerun_with_the_reference_only_within_the_budget(monkeypatch, tmp_path, n_particles,
+                                                                              iterations, reruns):
+    """1e6 particle-steps rerun, 1e9 do not; with DFSPH each Jacobi iteration is a pass over the pairs:
+    1e6 x (1 + 10 + 1) = 1.2e7 rerun, 1e6 x (1 + 25 + 1) = 2.7e7 do not (REFERENCE_RERUN_MAX 2e7)."""
     import skelsph.run
     from skelsph.report import page
 
@@ -148,8 +152,11 @@ def test_a_failed_fast_run_is_rerun_with_the_reference_only_within_the_budget(mo
     def fake_run_case(case, out, variant="reference", **kw):
         calls.append(variant)
         Path(out).mkdir(parents=True, exist_ok=True)
-        return {"passed": variant == "reference", "metrics": {}, "wall_seconds": 1.0, "n_particles": n_particles,
-                "n_steps": 1000, "particle_steps_per_second": 1e6}
+        out = {"passed": variant == "reference", "metrics": {}, "wall_seconds": 1.0, "n_particles": n_particles,
+               "n_steps": 1000, "particle_steps_per_second": 1e6}
+        if iterations is not None:
+            out["pressure_solver"] = {"density_iterations_per_step": iterations, "divergence_iterations_per_step": 1.0}
+        return out
 
     monkeypatch.setattr(skelsph.run, "run_case", fake_run_case)
     r = page._run_case("free_fall", "coarse", str(tmp_path), ("numba", False), 1)

@@ -177,6 +177,7 @@ def summarise(results: list[dict], prov: dict, perf: dict | None) -> dict:
     return {"provenance": prov, "thresholds": {"metric_change": METRIC_CHANGE, "time_change": TIME_CHANGE},
             "cases": {r["case"]: {"variant": r["variant"], "passed": r["passed"], "wall_seconds": r["wall_seconds"],
                                   "verdict": r.get("verdict"), "first_attempt": r.get("first_attempt"),
+                                  "reference_rerun": r.get("reference_rerun"),
                                   "particle_steps_per_second": r["particle_steps_per_second"],
                                   "metrics": {k: {"value": m["value"], "passed": m["passed"], "tolerance": m.get("tolerance")}
                                               for k, m in r["metrics"].items()}}
@@ -442,6 +443,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
             "passed": m["passed"], "rows": rows, "links": links, "wall": f"{m['wall_seconds']:.1f}",
             "n_fluid": m["n_fluid"], "pss": f"{m['particle_steps_per_second']:.3g}",
             "first_attempt": m.get("first_attempt", {}).get("variant"),
+            "rerun_skipped": m.get("reference_rerun"),
             "by_reference": [e for e, impl in (m.get("implementations") or {}).items() if "reference" in impl]
             if m["variant"] != "reference" else []})
     control_cost = [{"case": m["case"], "variant": m["variant"], "n_fluid": m["n_fluid"],
@@ -457,7 +459,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
            "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "claims": claims_table(runs_dir, runs_dir / "claims"),
-           "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
+           "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],
            "near_misses": [(m["case"], k, m["metrics"][k]["margin"]) for _, m, _ in runs for k in (m.get("near_misses") or [])],

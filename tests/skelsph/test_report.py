@@ -129,10 +129,15 @@ def test_from_results_takes_one_run_folder_named_anyhow_and_hides_empty_sections
 
     run = tmp_path / "free_fall-coarse"
     run_case(load_case("free_fall", tier="coarse"), run, progress=False, frames=False)
+    metrics = json.loads((run / "metrics.json").read_text())
+    metrics["reference_rerun"] = "skipped: 5.09e+07 particle-steps"  # as page._run_case records it
+    (run / "metrics.json").write_text(json.dumps(metrics))
     assert run_report("coarse", tmp_path / "page", from_results=run, perf=False, movies=False) == 0
     html = (tmp_path / "page" / "index.html").read_text()
     summary = json.loads((tmp_path / "page" / "summary.json").read_text())
     assert list(summary["cases"]) == ["free_fall"]
+    assert "the reference's rerun skipped: 5.09e+07 particle-steps" in html  # a kept compiled verdict says so
+    assert summary["cases"]["free_fall"]["reference_rerun"].startswith("skipped")
     for hidden in ('id="stability"', 'id="control"', 'id="paper"', 'id="validation"'):
         assert hidden not in html, hidden
     assert 'id="summary"' in html

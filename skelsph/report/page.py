@@ -52,6 +52,8 @@ def rerun_cost(metrics: dict) -> float:
     solver = metrics.get("pressure_solver") or {}
     passes = 1.0 + solver.get("density_iterations_per_step", 0.0) + solver.get("divergence_iterations_per_step", 0.0)
     return metrics["n_particles"] * metrics["n_steps"] * passes
+
+
 # the report runs float64 code held to the reference at rtol 1e-10; numba_fastmath and numba_float32 are
 # labelled variants with looser contracts, compared in the sweeps but not used for the report's verdicts
 REPORT_VARIANTS = variant_specs(exact_only=True)  # the report's verdicts: variants exact to rounding

@@ -14,9 +14,10 @@ complementarity error, whose mean numpy takes as the reference does, so the stop
 number), ``update`` the last. The sums run over the step's pairs within the support, kept once a step
 with their kernel gradients (``setup``, which also makes the density and the stiffness-factor sums: the
 Verlet candidates beyond the support, whose gradient is 0, left out; row i at off[i]:end[i]) and, for the
-walls, over each wall particle's fluid neighbours with W_wf and its body-force term rho_f (g . r_wf) W_wf (``wall_weights``). The arithmetic is the reference operators'
-in the same order, so a step agrees with the reference's to rounding and takes the same iterations
-(tests/variants/test_variants.py). ``uniform``: every particle has the mass of the first (the cases' lattices),
+walls, over each wall particle's fluid neighbours with W_wf and its body-force term rho_f (g . r_wf) W_wf
+(``wall_weights``). The arithmetic is the reference operators' in the same order, so a step agrees with
+the reference's to rounding and takes the same iterations (tests/variants/test_variants.py).
+``uniform``: every particle has the mass of the first (the cases' lattices),
 so m_j is that number rather than a load per pair (a fifth of these loops' time in 3D at 30k particles;
 the product is the same).
 """

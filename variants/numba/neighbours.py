@@ -120,7 +120,7 @@ def _axis_range(c, nc, periodic):
     return max(-1, -c), min(1, nc - 1 - c)
 
 
-COUNT, EXACT = 0, 2  # what _visit does with the neighbours it finds (the buffered rebuild: _visit_buffer)
+COUNT, EXACT = 0, 1  # what _visit does with the neighbours it finds (the buffered rebuild: _visit_buffer)
 
 
 @njit

@@ -2,7 +2,9 @@
 Martin & Moyce dam break, our weakly compressible solver against our DFSPH, on 1 and 2 threads, each
 run's front error against the experiment beside its time. A whole run is what a user pays (particles,
 every step with its list rebuilds, observations, validation); numba's compilation is excluded (a
-warm-up run first). The step rate is recorded over the whole run and over its first 5 % of steps.
+warm-up run first). The step rate is recorded over the whole run and over its first and last 5 % of
+steps, with the interacting pairs per particle at the start and the end and the rate per pair, so a
+falling step rate shows whether the step has more to do or does it more slowly.
 
     .venv/bin/python -m pytest benchmarks/test_time_to_solution.py --benchmark-autosave
     SKELSPH_TTS_SCENES=2d_50k,3d_30k ...   # the sizes (default: 2d_3k; 2d_13k, 3d_4k also defined)

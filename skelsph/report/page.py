@@ -544,7 +544,8 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         from skelsph.studies import history as hist
 
         hist.record(hist.entry_from_summary(summary), history)
-        print(f"report: recorded in {Path(history) / hist.HISTORY_FILE}; {hist.history_page(history, out)}", file=sys.stderr)
+        page_file = hist.history_page(history, out, draw=(hist.machine()["id"], tier))  # this build's figures only
+        print(f"report: recorded in {Path(history) / hist.HISTORY_FILE}; {page_file}", file=sys.stderr)
     failed = [c for c, r in summary["cases"].items() if not r["passed"]]
     print(f"report: {len(summary['cases'])} cases, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''}; "
           f"{page} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)

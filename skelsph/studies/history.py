@@ -231,8 +231,11 @@ def _worst_margin(case: dict) -> float | None:
     return worst
 
 
-def history_page(history_dir: Path, out: Path | None = None) -> Path:
-    """Write history.html and its figures into ``out`` (default: the history folder)."""
+def history_page(history_dir: Path, out: Path | None = None, draw: tuple[str, str] | None = None) -> Path:
+    """Write history.html and its figures into ``out`` (default: the history folder). ``draw``: a
+    (machine id, tier): only that group's figures are drawn (a report draws its own machine's and tier's;
+    the other groups keep their tables, and ``skelsph history`` draws them all). A figure costs about a
+    second, one per case and group: 227 s for the 5 groups of 12 records on 2026-12-23."""
     from skelsph.plotting import pyplot
 
     history_dir = Path(history_dir)
@@ -277,6 +280,9 @@ def history_page(history_dir: Path, out: Path | None = None) -> Path:
             for ch in changes(prev, cur):
                 html.append(f"<li>{escape(cur['commit'][:12])}: {escape(ch['case'])} {escape(ch['what'])}: {escape(ch['change'])}</li>")
         html.append("</ul>")
+        if draw is not None and (mid, tier) != tuple(draw):
+            html.append("<p>Figures for this machine and tier are drawn by <code>skelsph history</code>.</p>")
+            continue
         x = list(range(len(es)))
         labels = [e["commit"][:7] + ("*" if e.get("dirty") else "") for e in es]
 

@@ -6,7 +6,10 @@ building the particles, every step from rest to T = 5 with its neighbour-list re
 observations, and the validation. Excluded, and said so in the record: numba's compilation (a warm-up
 run of a few steps first; a user pays it once per checkout, cached). The step rate (fluid-particle-steps
 per second inside step()) is reported over the whole run, its first 5 % and its last 5 % of steps, so a
-rate that falls as the fluid mixes shows.
+rate that falls as the fluid mixes shows. Beside it, the work a step has to do: the interacting pairs per
+fluid particle (neighbours, fluid or wall, closer than the support radius) in the state the run starts
+from and in its final state, and the rates per interacting pair (pair-steps per second, first and last
+5 %), so a fall of the particle rate can be told apart into more neighbours and less speed per neighbour.
 
 Solvers on the same scene and neighbourhood (cubic spline, support 2 spacings, SPlisHSPlasH's):
   wcsph  dam_break_2d / dam_break_3d: ideal-gas EOS, Monaghan pressure, artificial viscosity, Adami walls
@@ -60,16 +63,64 @@ def time_to_solution(solver: str, scene: str, threads: int, out: Path, overrides
         "setup_seconds": result["setup_seconds"],
         "fluid_particle_steps_per_second": result["particle_steps_per_second"],
         "early_rate": _rate(progress, result["n_fluid"], 0.0, 0.05),  # inside step(): first 5 % of steps
-        "late_rate": _rate(progress, result["n_fluid"], 0.95, 1.0),  # last 5 %
+        "late_rate": _rate(progress, result["n_fluid"], 0.95, 1.0),  # last 5 % of steps
         "step_rate": _rate(progress, result["n_fluid"], 0.0, 1.0),  # the whole run, inside step()
         "front_mean_abs_dz": m["front_mean_abs_dz"]["value"], "front_max_abs_dz": m["front_max_abs_dz"]["value"],
         "front_speed_rel_error": m["front_speed_rel_error"]["value"],
         "front_gates_passed": all(m[k]["passed"] is not False for k in
                                   ("front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error")),
         "pressure_solver": result.get("pressure_solver"),
+        **pair_rates(case, out / "warm-up" / "state.npz", out / f"{solver}-{scene}-{threads}t" / "state.npz"),
         "excluded": "numba compilation (a 3-step warm-up run before the timed run)",
     }
+    record.update(_per_pair(record))
     return record
+
+
+def interacting_pairs_per_particle(position, fluid, support: float, lower, upper, periodic) -> float:
+    """Mean number of neighbours (fluid or wall) closer than ``support`` (m) per particle of the mask
+    ``fluid``, by the minimum image on the ``periodic`` axes of the domain [lower, upper]."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    periodic = np.asarray(periodic, bool)
+    x = np.asarray(position, float) - lower
+    # cKDTree wraps every axis it is given a box for: a non-periodic axis gets one twice as wide as the
+    # particles' extent plus two supports, so that nothing meets its image
+    extent = np.ptp(x, axis=0) + 2.0 * support
+    box = np.where(periodic, upper - lower, 2.0 * extent)
+    x = np.where(periodic, np.mod(x, upper - lower), x - x.min(axis=0) + support)
+    tree = cKDTree(x, boxsize=box)
+    counts = tree.query_ball_point(x[np.asarray(fluid, bool)], r=support * (1.0 - 1e-9), return_length=True)
+    return float(np.mean(counts) - 1.0)  # less the particle itself
+
+
+def _pairs_in(case, state_file: Path) -> float:
+    from reference.state import ParticleKind
+    from skelsph.output import load_state
+
+    state = load_state(state_file)
+    d = case["domain"]
+    return interacting_pairs_per_particle(state.position, state.kind == ParticleKind.FLUID,
+                                          case["sph"]["support_factor"] * case["sph"]["spacing"],
+                                          d["lower"], d["upper"], d.get("periodic") or [False] * case.dim)
+
+
+def pair_rates(case, start_state: Path, final_state: Path) -> dict:
+    """Interacting pairs per fluid particle at the start (the warm-up run's state after its few steps:
+    the lattice) and at the end of the run, for the record (see the module's docstring)."""
+    return {"pairs_per_particle_start": _pairs_in(case, start_state),
+            "pairs_per_particle_end": _pairs_in(case, final_state)}
+
+
+def _per_pair(record: dict) -> dict:
+    """Pair-steps per second in the first and last 5 % of steps: the particle rate times the interacting
+    pairs per particle of the state at that end of the run."""
+    def times(rate, pairs):
+        return rate * pairs if rate and pairs else None
+    return {"early_pair_rate": times(record["early_rate"], record["pairs_per_particle_start"]),
+            "late_pair_rate": times(record["late_rate"], record["pairs_per_particle_end"])}
 
 
 FRONT_GATES = ("front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error")
@@ -113,15 +164,19 @@ def _rate(progress: list[dict], n_fluid: int, lo: float, hi: float) -> float | N
 def table(records: list[dict]) -> str:
     """Markdown table of the records."""
     lines = ["| solver | scene | threads | fluid | steps | wall s | step rate: whole, first 5 %, last 5 % | "
+             "pairs / particle: start, end | pair rate: first 5 %, last 5 % | "
              "front mean abs dZ | speed error | front gates | iterations / step (density, divergence) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         ps = r.get("pressure_solver") or {}
         its = (f"{ps['density_iterations_per_step']:.1f}, {ps['divergence_iterations_per_step']:.1f}"
                if ps else "-")
         rates = ", ".join(f"{r[k]:.3g}" if r.get(k) else "-" for k in ("step_rate", "early_rate", "late_rate"))
+        pairs = ", ".join(f"{r[k]:.2f}" if r.get(k) else "-" for k in ("pairs_per_particle_start",
+                                                                      "pairs_per_particle_end"))
+        pair_rates = ", ".join(f"{r[k]:.3g}" if r.get(k) else "-" for k in ("early_pair_rate", "late_pair_rate"))
         lines.append(f"| {r['solver']} | {r['scene']} | {r['threads']} | {r['n_fluid']} | {r['steps']} | "
-                     f"{r['wall_seconds']:.1f} | {rates} | "
+                     f"{r['wall_seconds']:.1f} | {rates} | {pairs} | {pair_rates} | "
                      f"{r['front_mean_abs_dz']:.3f} | {100 * r['front_speed_rel_error']:.1f} % | "
                      f"{'pass' if r['front_gates_passed'] else 'FAIL'} | {its} |")
     return "\n".join(lines)

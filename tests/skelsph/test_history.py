@@ -80,3 +80,21 @@ def test_throughput_and_version_are_recorded_and_a_slowdown_is_flagged():
     assert flag["case"] == "throughput" and "-30 %" in flag["change"]
     assert history.changes(a, with_perf("c" * 40, 1.9e6)) == []
     assert history._flagged([1.0, 1.05, 2.0, float("nan"), 2.1], 0.25) == [False, False, True, False, False]
+
+
+def test_a_report_draws_only_its_own_machines_figures_and_keeps_every_table(tmp_path):
+    """The page of a build draws the figures of its own (machine, tier) group only; another machine's
+    records keep their table (a figure costs about a second per case and group, and the groups grow)."""
+    here = history.machine()["id"]
+    for k, c in enumerate("ab"):
+        history.record(history.entry_from_summary(_summary(c * 40, value=0.01 * (k + 1)),
+                                                  commit_date=f"2026-01-0{k + 1}T00:00:00+00:00"), tmp_path)
+    other = history.entry_from_summary(_summary("e" * 40), commit_date="2026-01-03T00:00:00+00:00")
+    other["machine"] = {**other["machine"], "id": "0ther0machine", "cpu": "another CPU"}
+    history.record(other, tmp_path)
+    html = history.history_page(tmp_path, draw=(here, "coarse")).read_text()
+    assert "e" * 12 in html and "another CPU" in html and "a" * 12 in html
+    assert list(tmp_path.glob(f"history_{here}_coarse_dam_break_2d.png"))
+    assert not list(tmp_path.glob("history_0ther0machine_*.png"))
+    history.history_page(tmp_path)  # skelsph history: every group
+    assert list(tmp_path.glob("history_0ther0machine_coarse_dam_break_2d.png"))

@@ -40,9 +40,18 @@ class FitMismatch(RuntimeError):
     """SLSQP, cvxpy and NNLS disagree beyond the stated tolerances."""
 
 
-def design_matrix(samples: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    d2 = ((samples[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+def squared_distances(samples: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """|x_k - c_i|^2 (m^2), (samples, centres)."""
+    return ((samples[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+
+
+def gaussians(d2: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """H_ki = phi_i(x_k) = exp(-|x_k - c_i|^2 / h_i^2) from the squared distances."""
     return np.exp(-d2 / radii[None, :] ** 2)
+
+
+def design_matrix(samples: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    return gaussians(squared_distances(samples, centres), radii)
 
 
 def objective(H, y, lam, w) -> float:
@@ -228,17 +237,23 @@ def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fi
     if fit_radii:
         t2 = time.perf_counter()
         lo_h, hi_h = radius_bounds[0] * h0, radius_bounds[1] * h0
+        d2 = squared_distances(x, centres)  # the samples and centres stay; only the radii move
+        last = {}  # SLSQP asks for J and dJ at the same z: H(h) is made once for both
+
+        def design(hh):
+            if last.get("h") is None or not np.array_equal(last["h"], hh):
+                last["h"], last["H"] = hh.copy(), gaussians(d2, hh)
+            return last["H"]
 
         def J(z):
             ww, hh = z[:N], np.exp(z[N:])
-            return objective(design_matrix(x, centres, hh), y, lam, ww)
+            return objective(design(hh), y, lam, ww)
 
         def dJ(z):
             ww, hh = z[:N], np.exp(z[N:])
-            Hh = design_matrix(x, centres, hh)
+            Hh = design(hh)
             r = Hh @ ww - y
             gw = 2 * Hh.T @ r + 2 * lam * ww
-            d2 = ((x[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
             # d phi / d log h = phi * 2 d2 / h^2
             gl = 2 * ((r[:, None] * Hh * 2 * d2 / hh[None, :] ** 2) * ww[None, :]).sum(axis=0)
             return np.concatenate([gw, gl])

@@ -41,12 +41,16 @@ def points_along(polyline: np.ndarray, n: int) -> np.ndarray:
 
 
 def thin(points: np.ndarray, spacing: float) -> np.ndarray:
-    """Greedy deterministic thinning: keep a point when it is >= spacing from all kept points."""
-    kept: list[np.ndarray] = []
-    for p in points[np.lexsort(points.T[::-1])]:
-        if all(np.linalg.norm(p - q) >= spacing for q in kept):
-            kept.append(p)
-    return np.array(kept).reshape(-1, points.shape[1])
+    """Greedy deterministic thinning: in lexicographic order, keep a point when it is >= spacing from all
+    kept points. Each point is tested only against its candidates within the spacing (scipy's cKDTree)."""
+    from scipy.spatial import cKDTree
+
+    ordered = points[np.lexsort(points.T[::-1])]
+    near = cKDTree(ordered).query_ball_point(ordered, r=spacing * (1 + 1e-9))  # a superset of those closer
+    kept = np.zeros(len(ordered), bool)
+    for a, p in enumerate(ordered):
+        kept[a] = all(np.linalg.norm(p - ordered[b]) >= spacing for b in near[a] if kept[b])
+    return ordered[kept].reshape(-1, points.shape[1])
 
 
 def place_skeletal_particles(graph: ReebGraph, grid: VoxelGrid | None = None, max_arc_spacing: float = np.inf,

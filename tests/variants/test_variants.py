@@ -371,6 +371,31 @@ def test_fused_pressure_and_viscosity_equal_their_separate_loops(name, overrides
         assert _rel(b, a) <= 1e-13, _rel(b, a)
 
 
+@pytest.mark.parametrize("name", ["poiseuille_2d", "sphere_keyframe_3d", "taylor_green_2d"])
+def test_morris_in_the_pressure_pass_equals_its_own_loop(name):
+    """The Morris viscosity summed in the pressure effect's half-list pass (walls and their no-slip
+    velocities in poiseuille_2d, 3D in sphere_keyframe_3d, periodic axes in taylor_green_2d) gives, bit for
+    bit, what its own half-list loop gives, and leaves the pressure's acceleration unchanged."""
+    from variants.numba import NumbaStepContext
+
+    case = load_case(name, tier="coarse")
+    sim = build(case, "numba", fallback=True)
+    for _ in range(30):
+        sim.step(case["time"]["end"])
+    pressure = next(e for e in sim.effects if e.name.startswith("pressure"))
+    morris = next(e for e in sim.effects if e.name == "viscosity_morris1997")
+    assert pressure.morris_with is morris and morris.fused_pressure is pressure
+    ctx = NumbaStepContext(sim.state, sim.settings)
+    fused = (morris.acceleration(ctx), pressure.acceleration(ctx))  # Morris first: either may start the pass
+    assert len(ctx._fused_pressure_viscosity) == 1
+    pressure.morris_with = morris.fused_pressure = None
+    ctx = NumbaStepContext(sim.state, sim.settings)
+    separate = (morris.acceleration(ctx), pressure.acceleration(ctx))
+    assert np.abs(separate[0]).max() > 0
+    for a, b in zip(fused, separate):
+        assert np.array_equal(a, b)
+
+
 WHOLE_CASE_TESTED = [  # the cases tests/skelsph runs whole with the compiled variant, besides CASES above
     "sphere_keyframe_3d", "hand_smoke_3d", "hand_liquid_3d", "stiff_column_2d", "violent_dam_break_2d",
     "viscous_slump_2d", "gas_box_2d", "coincident_particles_2d", "long_hydrostatic_column_2d", "diffusion_2d",

@@ -5,7 +5,9 @@ sources in reference/effects/<name>.py) and replaces only ``acceleration`` by a 
 fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows
 are zero, as in the reference. A case with one pressure effect and the artificial viscosity has both
 computed in one pass over the half lists, each pair once (``_pressure_and_viscosity_symmetric``, linked
-by ``adapt``): the same terms as their separate loops, summed in another order. A pressure effect alone
+by ``adapt``): the same terms as their separate loops, summed in another order. The Morris viscosity
+joins that pass where the case has one pressure effect (the pair's offset, distance and, with the same
+kernel, gradient factor are computed once for all three), summed term for term as its own half-list loop. A pressure effect alone
 and the Morris and Müller viscosities run over the half lists as well (``symmetric``; False selects the
 full-row loops, which the tests hold the symmetric ones to).
 """
@@ -78,7 +80,7 @@ def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form,
 @njit_parallel
 def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, p, v, form,
                                       kid, k, H, h, alpha, beta, c, guard, vkid, vk, vH, gradients, threads,
-                                      wall_pairs, viscous):
+                                      wall_pairs, viscous, morris, vm, mu, mguard, mkid, mk, mH):
     """_pressure and _artificial_viscosity in one pass over the half lists (``PairLists.half_args``):
     each fluid-fluid pair is evaluated once and gives both particles their (equal and opposite, Newton's
     third law) terms, since the pressure coefficient, Pi_ij and the gradient factor are symmetric in i,
@@ -90,19 +92,24 @@ def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, r
     density rate of the same positions. ``threads``: numba's thread count (an argument: read inside,
     it would keep the loop out of numba's cache). ``wall_pairs`` false: no viscosity from fluid-wall pairs.
     ``viscous`` false: the pressure alone (the second array stays 0), the symmetric pass of a case without
-    the artificial viscosity."""
+    the artificial viscosity. ``morris`` true adds the Morris viscosity of _morris_symmetric (the third
+    array; its velocity ``vm`` is the context's viscous velocity, with the walls' no-slip values, its pair
+    factor mu, ``mguard`` and kernel ``mkid, mk, mH``), term for term as that loop sums them."""
     n, d = len(offsets) - 1, len(length)
     A = np.zeros((threads, n, d))
     B = np.zeros((threads, n, d))
+    C = np.zeros((threads if morris else 1, n if morris else 1, d))
     p_rho2 = p / rho**2
     inv_rho = 1.0 / rho
     same_kernel = vkid == kid and vk == k and vH == H
+    same_morris_kernel = mkid == kid and mk == k and mH == H
     store = len(gradients) > 0
     for t in prange(threads):
         for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
             i = rows[row]
             a0, a1, a2 = 0.0, 0.0, 0.0
             b0, b1, b2 = 0.0, 0.0, 0.0
+            c0, c1, c2 = 0.0, 0.0, 0.0
             for q in range(offsets[i], offsets[i + 1]):
                 j = nbr[q]
                 r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
@@ -137,6 +144,21 @@ def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, r
                         B[t, j, 1] += mass[i] * cv * r1
                         if d == 3:
                             B[t, j, 2] += mass[i] * cv * r2
+                if morris:
+                    gm = g if same_morris_kernel else gradient_factor(mkid, mk, mH, r)
+                    r_dot_grad = r0 * r0 * gm + r1 * r1 * gm + r2 * r2 * gm
+                    cm = 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (d2 + mguard * h * h))
+                    w0 = vm[i, 0] - vm[j, 0]
+                    w1 = vm[i, 1] - vm[j, 1]
+                    w2 = vm[i, 2] - vm[j, 2] if d == 3 else 0.0
+                    c0 += mass[j] * cm * w0
+                    c1 += mass[j] * cm * w1
+                    c2 += mass[j] * cm * w2
+                    if fluid[j]:
+                        C[t, j, 0] -= mass[i] * cm * w0
+                        C[t, j, 1] -= mass[i] * cm * w1
+                        if d == 3:
+                            C[t, j, 2] -= mass[i] * cm * w2
             A[t, i, 0] += a0
             A[t, i, 1] += a1
             B[t, i, 0] += b0
@@ -144,7 +166,12 @@ def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, r
             if d == 3:
                 A[t, i, 2] += a2
                 B[t, i, 2] += b2
-    return sum_thread_copies(A), sum_thread_copies(B)
+            if morris:
+                C[t, i, 0] += c0
+                C[t, i, 1] += c1
+                if d == 3:
+                    C[t, i, 2] += c2
+    return sum_thread_copies(A), sum_thread_copies(B), sum_thread_copies(C)
 
 
 @njit
@@ -300,35 +327,45 @@ def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho,
     return a
 
 
-def _fused(ctx, pressure, viscosity):
-    """(pressure, artificial viscosity) accelerations of one fused pass, computed once per context."""
+def _fused(ctx, pressure, viscosity=None, morris=None):
+    """(pressure, artificial viscosity, Morris viscosity) accelerations of one fused pass, computed once per
+    context; ``viscosity`` (the artificial one) and ``morris`` may be None (their arrays are then unused)."""
     cache = ctx.__dict__.setdefault("_fused_pressure_viscosity", {})
-    key = (id(pressure), id(viscosity))
+    key = (id(pressure), id(viscosity), id(morris))
     if key not in cache:
         st = ctx.state
+        av = (viscosity.alpha, viscosity.beta, float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel)) \
+            if viscosity is not None else (0.0, 0.0, 0.0, AV_GUARD, *kernel_args(pressure.kernel))
+        mv = (np.ascontiguousarray(ctx.viscous_velocity), morris.mu, MORRIS_GUARD, *kernel_args(morris.kernel)) \
+            if morris is not None else (st.velocity, 0.0, MORRIS_GUARD, *kernel_args(pressure.kernel))
         cache[key] = _pressure_and_viscosity_symmetric(
             *ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity,
-            pressure.form, *kernel_args(pressure.kernel), ctx.smoothing_length, viscosity.alpha, viscosity.beta,
-            float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel),
-            ctx.gradient_slots(pressure.kernel), numba.get_num_threads(), viscosity.wall_pairs, True)
+            pressure.form, *kernel_args(pressure.kernel), ctx.smoothing_length, *av,
+            ctx.gradient_slots(pressure.kernel), numba.get_num_threads(),
+            viscosity.wall_pairs if viscosity is not None else False, viscosity is not None, morris is not None, *mv)
     return cache[key]
+
+
+def _fused_morris(pressure):
+    """The Morris viscosity fused into ``pressure``'s pass, or None (not linked, or either runs its
+    full-row loop)."""
+    m = pressure.morris_with
+    return m if m is not None and m.symmetric and pressure.symmetric else None
 
 
 class PressureMonaghan1992Numba(PressureMonaghan1992):
     form = MONAGHAN
     fused_with = None  # the artificial viscosity twin of the same case (set by adapt): one pass for both
+    morris_with = None  # the Morris viscosity of the same case (set by adapt): in the same pass
     symmetric = True  # alone, over the half lists (each pair once); False: the full-row loop (_pressure)
 
     def acceleration(self, ctx):
-        st = ctx.state
-        if self.fused_with is not None:
-            a = _fused(ctx, self, self.fused_with)[0]
+        if self.fused_with is not None or _fused_morris(self) is not None:
+            a = _fused(ctx, self, self.fused_with, _fused_morris(self))[0]
         elif self.symmetric:
-            a = _pressure_and_viscosity_symmetric(
-                *ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity,
-                self.form, *kernel_args(self.kernel), ctx.smoothing_length, 0.0, 0.0, 0.0, AV_GUARD,
-                *kernel_args(self.kernel), ctx.gradient_slots(self.kernel), numba.get_num_threads(), False, False)[0]
+            a = _fused(ctx, self)[0]
         else:
+            st = ctx.state
             a = _pressure(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure,
                           self.form, *kernel_args(self.kernel))
         factor = getattr(self, "lattice_factor", 1.0)  # the reference's lattice_correction (Monaghan form only)
@@ -338,6 +375,7 @@ class PressureMonaghan1992Numba(PressureMonaghan1992):
 class PressureMueller2003Numba(PressureMueller2003):
     form = MUELLER
     fused_with = None
+    morris_with = None
     symmetric = True
     acceleration = PressureMonaghan1992Numba.acceleration
 
@@ -347,7 +385,7 @@ class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
 
     def acceleration(self, ctx):
         if self.fused_with is not None:
-            return _fused(ctx, self.fused_with, self)[1]
+            return _fused(ctx, self.fused_with, self, _fused_morris(self.fused_with))[1]
         st = ctx.state
         return _artificial_viscosity(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, st.velocity,
                                      ctx.smoothing_length, self.alpha, self.beta, float(ctx.eos.sound_speed), AV_GUARD,
@@ -356,8 +394,12 @@ class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
 
 class ViscosityMorris1997Numba(ViscosityMorris1997):
     symmetric = True  # over the half lists (each pair once); False: the full-row loop (_morris)
+    fused_pressure = None  # the pressure effect of the same case (set by adapt): summed in its pass
 
     def acceleration(self, ctx):
+        p = self.fused_pressure
+        if p is not None and _fused_morris(p) is self:
+            return _fused(ctx, p, p.fused_with, self)[2]
         st = ctx.state
         v = np.ascontiguousarray(ctx.viscous_velocity)
         if self.symmetric:

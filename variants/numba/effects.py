@@ -25,6 +25,7 @@ from reference.effects.particle_shifting_sun2017 import ParticleShiftingSun2017
 from reference.effects.pressure_monaghan1992 import PressureMonaghan1992
 from reference.effects.pressure_mueller2003 import PressureMueller2003
 from reference.effects.viscosity_morris1997 import SINGULARITY_GUARD as MORRIS_GUARD
+from reference.control.targets import Hand
 from reference.effects.skeletal_control import SkeletalControl
 from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2003
 from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
@@ -691,13 +692,59 @@ def _control_force(xc, vc, hc, peak, scale, rows, x, v, mass, rho, attraction_we
     return a, w_sum.max() if n else 0.0
 
 
+@njit_parallel
+def _capsules_distance(x, start, end, radius):
+    """reference.control.targets.Hand.signed_distance: the minimum over the capsules s of
+    |x - (a_s + t (b_s - a_s))| - r_s, t = clip((x - a_s) . (b_s - a_s) / |b_s - a_s|^2, 0, 1), at each
+    point of x (n, d), m."""
+    n, d = x.shape
+    out = np.empty(n)
+    for p in prange(n):
+        best = np.inf
+        for s in range(start.shape[0]):
+            ab2, proj = 0.0, 0.0
+            for k in range(d):
+                e = end[s, k] - start[s, k]
+                ab2 += e * e
+                proj += (x[p, k] - start[s, k]) * e
+            t = min(max(proj / ab2, 0.0), 1.0)
+            r2 = 0.0
+            for k in range(d):
+                q = x[p, k] - (start[s, k] + t * (end[s, k] - start[s, k]))
+                r2 += q * q
+            best = min(best, np.sqrt(r2) - radius[s])
+        out[p] = best
+    return out
+
+
+class _CompiledHand:
+    """A reference Hand target whose signed distance is _capsules_distance (the same capsules)."""
+
+    def __init__(self, hand):
+        self.hand = hand
+        self.start = np.array([a for a, b, r in hand.segments], dtype=np.float64)
+        self.end = np.array([b for a, b, r in hand.segments], dtype=np.float64)
+        self.radius = np.array([r for a, b, r in hand.segments], dtype=np.float64)
+
+    def signed_distance(self, x):
+        return _capsules_distance(np.ascontiguousarray(x, dtype=np.float64), self.start, self.end, self.radius)
+
+
 class SkeletalControlNumba(SkeletalControl):
     """The control force compiled: in plain mode, the coverage, the forces and the control-velocity limit
     (``_control_force``, searching a cell grid of the fluid: each skeletal particle visits the cells its
-    support touches), with either weighting; the confinement (the targets' signed distances, numpy) runs the
-    reference's code; the pair search of the detail-preserving mode (every skeletal-fluid distance, as the
-    reference computes them). The detail-preserving mode's filtered velocity (scipy's cKDTree) and its forces
-    run the reference's code on the compiled pairs."""
+    support touches), with either weighting; the confinement's signed distance of a hand target
+    (``_capsules_distance``; other targets' signed distances, numpy or a voxel grid, run the reference's
+    code, as does the rest of the confinement); the pair search of the detail-preserving mode (every
+    skeletal-fluid distance, as the reference computes them). The detail-preserving mode's filtered
+    velocity (scipy's cKDTree) and its forces run the reference's code on the compiled pairs."""
+
+    def held_shape(self, x, t):
+        target, p, blend = super().held_shape(x, t)
+        if isinstance(target, Hand):
+            compiled = self.__dict__.setdefault("_compiled_targets", {})
+            target = compiled.setdefault(id(target), _CompiledHand(target))
+        return target, p, blend
 
     def warm(self, dim: int) -> None:
         """Compile (or load from the cache) the control loops before the run, so that the compilation is
@@ -706,6 +753,7 @@ class SkeletalControlNumba(SkeletalControl):
         _control_force(one, one, np.ones(1), np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1),
                        0.0, 0.0, numba.get_num_threads())
         self.pairs_within(one, np.ones(1), one)
+        _capsules_distance(one, one, np.ones((1, dim)), np.ones(1))
 
     @staticmethod
     def pairs_within(xc, hc, x):
@@ -737,7 +785,7 @@ class SkeletalControlNumba(SkeletalControl):
     def implementation(self) -> str:
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
-        if self.W_s > 0:  # the target's signed distance is the target's own numpy code (analytic or a voxel grid)
+        if self.W_s > 0:  # a hand's signed distance is compiled; other targets' are their own numpy code
             return "numba (coverage, attraction, velocity force) + reference (confinement)"
         return "numba"
 

@@ -78,6 +78,14 @@ def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form,
     return a
 
 
+@njit_inline
+def _morris_coefficient(mu, r0, r1, r2, d2, g, rho_i, rho_j, guard, h):
+    """2 mu (r_ij . grad_i W_ij) / (rho_i rho_j (|r_ij|^2 + guard h^2)) of reference.effects.viscosity_morris1997
+    (grad_i W_ij = g r_ij): the pair factor of both Morris half-list sums."""
+    r_dot_grad = r0 * r0 * g + r1 * r1 * g + r2 * r2 * g
+    return 2.0 * mu * r_dot_grad / (rho_i * rho_j * (d2 + guard * h * h))
+
+
 @njit_parallel
 def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, p, v, form,
                                       kid, k, H, h, alpha, beta, c, guard, vkid, vk, vH, gradients, threads,
@@ -147,8 +155,7 @@ def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, r
                             B[t, j, 2] += mass[i] * cv * r2
                 if morris:
                     gm = g if same_morris_kernel else gradient_factor(mkid, mk, mH, r)
-                    r_dot_grad = r0 * r0 * gm + r1 * r1 * gm + r2 * r2 * gm
-                    cm = 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (d2 + mguard * h * h))
+                    cm = _morris_coefficient(mu, r0, r1, r2, d2, gm, rho[i], rho[j], mguard, h)
                     w0 = vm[i, 0] - vm[j, 0]
                     w1 = vm[i, 1] - vm[j, 1]
                     w2 = vm[i, 2] - vm[j, 2] if d == 3 else 0.0
@@ -251,8 +258,7 @@ def _morris_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass
                 if d2 >= support2:
                     continue
                 g = gradient_factor(kid, k, H, np.sqrt(d2))
-                r_dot_grad = r0 * r0 * g + r1 * r1 * g + r2 * r2 * g
-                c = 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (d2 + guard * h * h))
+                c = _morris_coefficient(mu, r0, r1, r2, d2, g, rho[i], rho[j], guard, h)
                 w0 = v[i, 0] - v[j, 0]
                 w1 = v[i, 1] - v[j, 1]
                 w2 = v[i, 2] - v[j, 2] if d == 3 else 0.0

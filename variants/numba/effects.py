@@ -727,7 +727,6 @@ class _CompiledHand:
     """A reference Hand target whose signed distance is _capsules_distance (the same capsules)."""
 
     def __init__(self, hand):
-        self.hand = hand
         self.start = np.array([a for a, b, r in hand.segments], dtype=np.float64)
         self.end = np.array([b for a, b, r in hand.segments], dtype=np.float64)
         self.radius = np.array([r for a, b, r in hand.segments], dtype=np.float64)
@@ -748,8 +747,10 @@ class SkeletalControlNumba(SkeletalControl):
     def held_shape(self, x, t):
         target, p, blend = super().held_shape(x, t)
         if isinstance(target, Hand):
-            compiled = self.__dict__.setdefault("_compiled_targets", {})
-            target = compiled.setdefault(id(target), _CompiledHand(target))
+            compiled = self.__dict__.setdefault("_compiled_targets", {})  # made once per target, not per step
+            if id(target) not in compiled:
+                compiled[id(target)] = _CompiledHand(target)
+            target = compiled[id(target)]
         return target, p, blend
 
     def warm(self, dim: int) -> None:
@@ -792,7 +793,7 @@ class SkeletalControlNumba(SkeletalControl):
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
         if self.W_s > 0:  # a hand's signed distance is compiled; other targets' are their own numpy code
-            return "numba (coverage, attraction, velocity force) + reference (confinement)"
+            return "numba (coverage, attraction, velocity force) + reference (confinement; a hand's signed distance numba)"
         return "numba"
 
     def acceleration(self, ctx):

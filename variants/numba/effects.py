@@ -793,7 +793,7 @@ class SkeletalControlNumba(SkeletalControl):
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
         if self.W_s > 0:  # a hand's signed distance is compiled; other targets' are their own numpy code
-            return "numba (coverage, attraction, velocity force) + reference (confinement; a hand's signed distance numba)"
+            return "numba (coverage, attraction, velocity force) + reference (confinement)"
         return "numba"
 
     def acceleration(self, ctx):

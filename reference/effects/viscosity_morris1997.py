@@ -9,10 +9,15 @@ avoids the singularity at r -> 0 (Morris eq. 8). Walls enter with the no-slip ve
 whose Laplacian is 1 (``lattice_laplacian``: f = x^2 / 2 around a particle of the perfect lattice of
 spacing dx, the sum over its neighbours within the support), so the discrete Laplacian is exact for
 quadratic fields on the lattice the particles start on, as the mass m = rho0 / sum_j W_ij makes the
-density summation exact there (equations.md §3.4). At a fixed support / dx the uncorrected sum misses
-the Laplacian by a constant fraction that no refinement removes: Wendland C2 at 3 dx gives 0.985 in 2D
-and 0.991 in 3D, a viscosity 1.5 % (2D) too low, which drove poiseuille_2d's centre-line velocity
-1.5 % high at every resolution (its steady error 3.3 %, 2.0 %, 1.6 % at 10, 20, 40 particles across).
+density summation exact there (equations.md §3.4). The operator's volumes are m_j / rho_j, so the
+calibration takes the particle volume of that mass normalisation, V = m / rho0 = 1 / sum_j W_ij of the
+density kernel (as pressure_monaghan1992's), not dx^d: Wendland C2 at 3 dx sums to 1.0051 / dx^2 on the
+2D lattice (1.0031 / dx^3 in 3D, 1.0012 / dx^2 at 4 dx), so a calibration with V = dx^d left the
+viscosity 0.51 % (0.31 %, 0.12 %) low on the lattice it was meant to make exact.
+At a fixed support / dx the uncorrected sum misses the Laplacian by a constant fraction that no
+refinement removes: Wendland C2 at 3 dx gives 0.980 in 2D and 0.988 in 3D (0.984 and 0.988 at 4 dx),
+a viscosity 2 % (2D) too low, which drove poiseuille_2d's centre-line velocity about 1.5 % high at every
+resolution (its steady error 3.3 %, 2.0 %, 1.6 % at 10, 20, 40 particles across, before any correction).
 """
 
 from __future__ import annotations
@@ -20,20 +25,22 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import Param, non_negative
-from ..smoothing_kernels import KERNELS, lattice_neighbours, make_kernel
+from ..smoothing_kernels import KERNELS, lattice_neighbours, lattice_sum, make_kernel
 from .base import Effect
 
 SINGULARITY_GUARD = 0.01  # eta^2 / h^2 in Morris et al. 1997 eq. 8
 
 
-def lattice_laplacian(kernel, spacing: float, dim: int) -> float:
+def lattice_laplacian(kernel, density_kernel, spacing: float, dim: int) -> float:
     """The Morris operator sum_j V_j 2 (x_ij . grad_i W_ij) / (|x_ij|^2 + 0.01 h^2) (f_i - f_j) at a particle
-    of the perfect lattice (spacing dx, volume V = dx^d) for f = x^2 / 2, whose Laplacian is 1."""
+    of the perfect lattice (spacing dx) at rest for f = x^2 / 2, whose Laplacian is 1, with the particle
+    volume V = m / rho0 = 1 / lattice_sum(density_kernel) of the mass normalisation (dimensionless; 1 in
+    the continuum)."""
     x_ij, r, grad = lattice_neighbours(kernel, spacing, dim)  # particle i at the origin
     h = 0.5 * kernel.support_radius
     f_ij = -0.5 * x_ij[:, 0] ** 2  # f_i - f_j with f(0) = 0
     ops = 2.0 * np.einsum("ij,ij->i", x_ij, grad) / (r**2 + SINGULARITY_GUARD * h**2) * f_ij
-    return float(spacing**dim * ops.sum())
+    return float(ops.sum() / lattice_sum(density_kernel, spacing))
 
 
 class ViscosityMorris1997(Effect):
@@ -49,7 +56,10 @@ class ViscosityMorris1997(Effect):
         super().__init__(params, sim)
         self.nu = params["kinematic_viscosity"]
         self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
-        self.lattice_factor = lattice_laplacian(self.kernel, sim.spacing, sim.dim) if params["lattice_correction"] else 1.0
+        self.lattice_factor = 1.0
+        if params["lattice_correction"]:
+            density_kernel = make_kernel(sim.density_kernel, sim.support_radius, sim.dim)
+            self.lattice_factor = lattice_laplacian(self.kernel, density_kernel, sim.spacing, sim.dim)
         self.mu = sim.rest_density * self.nu / self.lattice_factor
 
     def acceleration(self, ctx):

@@ -107,27 +107,35 @@ def test_surface_tension_pulls_a_disk_inwards():
     assert np.all(a[r < 0.05] == 0)  # interior particles are below the surface threshold
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_morris_lattice_correction_makes_the_laplacian_of_a_quadratic_exact(dim):
-    """On a perfect lattice the Morris operator applied to v = (x^2 / 2, 0[, 0]) gives nu * 1 with the
-    lattice correction, and misses it by the lattice factor (< 1 at 3 dx) without it."""
+@pytest.mark.parametrize("dim,support_factor", [(2, 3.0), (3, 3.0), (2, 4.0)])
+def test_morris_lattice_correction_makes_the_laplacian_of_a_quadratic_exact(dim, support_factor):
+    """On a perfect lattice with the masses every case is built with (m = rho0 / sum W, skelsph.build), the
+    Morris operator applied to v = (x^2 / 2, 0[, 0]) gives nu * 1 with the lattice correction, and misses
+    it by the lattice factor (< 1 at a fixed support / dx) without it. A calibration with the volume dx^d
+    instead of m / rho0 fails this by 0.51 % (2D, 3 dx), 0.31 % (3D) and 0.12 % (2D, 4 dx)."""
     from reference.effects.viscosity_morris1997 import lattice_laplacian
     from reference.simulation import SimulationInfo
-    from reference.smoothing_kernels import make_kernel
+    from reference.smoothing_kernels import lattice_sum, make_kernel
 
-    dx, support = 0.01, 0.03
-    axis = np.arange(-4, 5) * dx
+    dx = 0.01
+    support = support_factor * dx
+    reach = int(support_factor) + 1
+    axis = np.arange(-reach, reach + 1) * dx
     x = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
     v = np.zeros_like(x)
     v[:, 0] = 0.5 * x[:, 0] ** 2
     rho0, nu = 1000.0, 1e-3
-    ctx, _ = make_context(x, velocity=v, mass=np.full(len(x), rho0 * dx**dim), support=support,
+    kernel = make_kernel("wendland_c2", support, dim)
+    mass = rho0 / lattice_sum(kernel, dx)
+    assert abs(mass / (rho0 * dx**dim) - 1.0) > 1e-3  # the volume differs from dx^d at this support
+    ctx, _ = make_context(x, velocity=v, mass=np.full(len(x), mass), support=support,
                           density_kernel="wendland_c2")
     set_fields(ctx, np.full(len(x), rho0), np.zeros(len(x)))
     centre = int(np.argmin(np.linalg.norm(x, axis=1)))
-    factor = lattice_laplacian(make_kernel("wendland_c2", support, dim), dx, dim)
+    factor = lattice_laplacian(kernel, kernel, dx, dim)
     assert 0.97 < factor < 0.999
-    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx)
+    info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
+                          density_kernel="wendland_c2")
     for corrected, expected in ((True, nu), (False, nu * factor)):
         effect = EFFECTS["viscosity_morris1997"]({"kinematic_viscosity": nu, "kernel": "wendland_c2",
                                                    "lattice_correction": corrected}, info)

@@ -4,12 +4,23 @@ c_S = sum_j V_j W_poly6,  n = grad c_S,  kappa = -lap c_S / |n|,
 f_i = sigma kappa n / |n| = -sigma lap c_S n / |n|   where |n_i| > l~ / h (surface particles only),
 a_i = f_i / rho_i.
 
-``curvature = "normalised_normal"`` (equations.md §4, the optional geometric curvature; Morris 2000
-eqs. 30-34) replaces kappa by kappa_i = -div(n^)_i = -sum_j V_j (n^_j - n^_i) . grad_i W_ij over the
-neighbours j with a reliable normal (|n_j| > l~ / h), renormalised by the kernel mass of those
-neighbours (Morris' correction for the truncated support at the surface), and uses f_i = sigma kappa_i n_i.
-Mueller's kappa = -lap c_S / |n| is only the curvature when the kernel is small against the radius of
-curvature; with few particles per radius it is not (tests/skelsph/test_stability.py: the droplet case).
+``curvature = "normalised_normal"`` (equations.md §4, the optional geometric curvature) replaces kappa by
+kappa_i = -div(n^)_i over the neighbours j with a reliable normal (|n_j| > l~ / h), and uses
+f_i = sigma kappa_i n_i. Mueller's kappa = -lap c_S / |n| is only the curvature when the kernel is small
+against the radius of curvature; with few particles per radius it is not (the droplet case). The divergence
+is taken over a band of surface particles about a kernel wide, a support truncated on both sides, so it
+needs a correction (``divergence``):
+
+* ``"kernel_mass"`` (Morris 2000 eqs. 30-34): kappa_i = -sum_j V_j (n^_j - n^_i) . grad_i W_ij, times the
+  kernel mass of all fluid neighbours over that of the band's. On a disk of concentric rings (few
+  particles per radius) it gives 0.875, 0.83, 0.83 of 1/R at R/dx = 8, 16, 32: it does not converge.
+* ``"tangential"`` (default): the surface divergence from the renormalised gradient (Randles & Libersky
+  1996; Bonet & Lok 1999) restricted to the tangent plane, where the band is well sampled:
+  G_i = sum_j V_j (n^_j - n^_i) (x) grad_i W_ij,  M_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij,
+  kappa_i = -tr[(P M_i P)^+ (P G_i P)],  P = I - n^_i (x) n^_i  (the projector on the tangent plane;
+  P M P has rank d - 1, so ^+ is its pseudo-inverse). It is exact for an n^ linear across the band, and
+  gives 1.13, 1.06, 1.04 of 1/R on the same disks (the band's inner particles lie at r < R, where the
+  curvature of the colour field's level set is 1/r > 1/R).
 
 ``normalise_delta = true``: the surface delta |n| must integrate to 1 across the interface (c_S goes from
 1 to 0), but a free surface has no particles outside it, so c_S at the outermost particles is still about
@@ -37,6 +48,8 @@ class SurfaceTensionMueller2003(Effect):
         "threshold": Param("float", 0.3, doc="l~: surface where |n| > l~ / support_radius", check=positive),
         "curvature": Param("str", "mueller2003", doc="mueller2003 (-lap c / |n|) or normalised_normal (-div n^)",
                            choices=("mueller2003", "normalised_normal")),
+        "divergence": Param("str", "tangential", doc="normalised_normal's correction for the band's truncated support",
+                            choices=("tangential", "kernel_mass")),
         "normalise_delta": Param("bool", False, doc="divide by the lattice integral of the surface delta"),
     }
 
@@ -46,6 +59,7 @@ class SurfaceTensionMueller2003(Effect):
         self.threshold = params["threshold"] / sim.support_radius  # 1/m
         self.rest_density = sim.rest_density
         self.geometric = params["curvature"] == "normalised_normal"
+        self.tangential = params["divergence"] == "tangential"
         self.delta_integral = self.lattice_delta_integral(sim) if params["normalise_delta"] else 1.0
 
     def lattice_delta_integral(self, sim) -> float:
@@ -73,7 +87,10 @@ class SurfaceTensionMueller2003(Effect):
         return total
 
     def info(self, fluid_mass: float) -> dict:
-        return {"delta_integral": self.delta_integral, "curvature": self.params["curvature"]}
+        info = {"delta_integral": self.delta_integral, "curvature": self.params["curvature"]}
+        if self.geometric:
+            info["divergence"] = self.params["divergence"]
+        return info
 
     def acceleration(self, ctx):
         _, n, lap = ctx.colour_field
@@ -99,6 +116,8 @@ class SurfaceTensionMueller2003(Effect):
         use = surface[j]
         Vj = np.where(use, volume[j], 0.0)
         grad = kernel.gradient(pairs.r_ij, pairs.distance)
+        if self.tangential:
+            return self._tangential_curvature(pairs, Vj, nhat, grad, surface)
         div = pairs.sum(Vj * np.einsum("ij,ij->i", nhat[j] - nhat[i], grad))
         w0 = kernel.value(np.zeros(1))[0]
         w = kernel.value(pairs.distance)
@@ -106,6 +125,24 @@ class SurfaceTensionMueller2003(Effect):
         full = pairs.sum(np.where(fluid_j, volume[j], 0.0) * w, volume * w0)
         part = pairs.sum(Vj * w, volume * w0)
         return -div * np.divide(full, part, out=np.ones_like(full), where=part > 0)
+
+    @staticmethod
+    def _tangential_curvature(pairs, Vj, nhat, grad, surface):
+        """kappa_i = -tr[(P M_i P)^+ (P G_i P)] (module docstring), 1/m, on the surface rows (0 elsewhere)."""
+        i, j = pairs.i, pairs.j
+        dim = nhat.shape[1]
+        G = pairs.sum((Vj[:, None, None] * (nhat[j] - nhat[i])[:, :, None] * grad[:, None, :]).reshape(-1, dim * dim))
+        M = pairs.sum((Vj[:, None, None] * (-pairs.r_ij)[:, :, None] * grad[:, None, :]).reshape(-1, dim * dim))
+        G = G.reshape(-1, dim, dim)[surface]
+        M = M.reshape(-1, dim, dim)[surface]
+        P = np.eye(dim) - nhat[surface, :, None] * nhat[surface, None, :]
+        # the tangent block's pseudo-inverse: P M P is singular along n^ by construction (and entirely where
+        # i has no band neighbour), so the cut-off (relative; M is dimensionless, about I) drops that
+        # direction, not a physical one
+        Minv = np.linalg.pinv(P @ M @ P, rcond=1e-8)
+        kappa = np.zeros(len(nhat))
+        kappa[surface] = -np.einsum("nab,nba->n", Minv, P @ G @ P)
+        return kappa
 
     def time_step_limits(self, ctx, coefficients):
         if self.sigma <= 0:

@@ -107,6 +107,45 @@ def test_surface_tension_pulls_a_disk_inwards():
     assert np.all(a[r < 0.05] == 0)  # interior particles are below the surface threshold
 
 
+def _ring_disk(radius_over_dx):
+    """A 2D disk of concentric rings a spacing apart (ring k at radius k + 1/2, round(2 pi r_k) particles,
+    alternate rings staggered): a smooth free surface, as a relaxed drop has, in units of the spacing."""
+    rings = []
+    for k in range(radius_over_dx):
+        rk = k + 0.5
+        nk = int(round(2 * PI * rk))
+        theta = (np.arange(nk) + 0.5 * (k % 2)) * 2 * PI / nk
+        rings.append(np.column_stack([rk * np.cos(theta), rk * np.sin(theta)]))
+    return np.vstack(rings)
+
+
+@pytest.mark.parametrize("radius_over_dx", [8, 16, 32])
+def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
+    """The geometric curvature -div(n^) of a disk's surface band (support 2.5 dx, threshold 0.1, the droplet
+    case's), averaged with the surface delta |n| as the force weights it: the tangential renormalised
+    divergence gives 1.067, 1.032, 1.016 / R at R/dx = 8, 16, 32 (its bias, the band's inner particles at
+    r < R, falls like dx / R), within 10, 5 and 2.5 % (half the bias per doubling, from 8 dx's 10 %).
+    Morris' kernel-mass correction gives 0.915, 0.887, 0.876 / R: no convergence, and it fails at 16 and 32."""
+    dx = 0.01
+    x = _ring_disk(radius_over_dx) * dx
+    radius = radius_over_dx * dx
+    volume = PI * radius**2 / len(x)
+    ctx, info = make_context(x, mass=np.full(len(x), 1000 * volume), support=2.5 * dx, density_kernel="wendland_c2")
+    _, n, _ = ctx.colour_field
+    norm = np.sqrt((n**2).sum(axis=1))
+    mean = {}
+    for divergence in ("tangential", "kernel_mass"):
+        st = effect("surface_tension_mueller2003", info, surface_tension=1.0, threshold=0.1,
+                    curvature="normalised_normal", divergence=divergence)
+        surface = norm > st.threshold
+        kappa = st._geometric_curvature(ctx, n, norm, surface)
+        mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius
+    tolerance = 0.10 * 8 / radius_over_dx
+    assert mean["tangential"] == pytest.approx(1.0, abs=tolerance)
+    if radius_over_dx >= 16:
+        assert abs(mean["kernel_mass"] - 1.0) > tolerance
+
+
 @pytest.mark.parametrize("dim,support_factor", [(2, 3.0), (3, 3.0), (2, 4.0)])
 def test_morris_lattice_correction_makes_the_laplacian_of_a_quadratic_exact(dim, support_factor):
     """On a perfect lattice with the masses every case is built with (m = rho0 / sum W, skelsph.build), the

@@ -31,7 +31,7 @@ def test_case_without_surface_tension_never_builds_the_colour_field():
 def test_each_shared_quantity_is_built_at_most_once_per_step():
     case = load_case("dam_break_2d", overrides={})
     case.data["effects"].append({"type": "surface_tension_mueller2003", "surface_tension": 0.07, "threshold": 0.3,
-                                 "curvature": "mueller2003", "normalise_delta": False})
+                                 "curvature": "mueller2003", "divergence": "tangential", "normalise_delta": False})
     sim = build(case)
     _, ctx = evaluate_accelerations(sim, sim.state)
     for name in set(ctx.computed):

@@ -49,6 +49,9 @@ FAULTS = (
           "poiseuille_2d", {"effects.viscosity_morris1997.kinematic_viscosity": 1.1e-6,
                             "validation.grid_cells": [16.0, 32.0]},
           ("rms_error_mid", "rms_error_steady", "max_error_steady")),
+    Fault("surface_tension_halved", "the surface tension coefficient halved in the force (a factor-2 slip; the "
+          "Rayleigh period takes sigma from [validation])", "droplet_oscillation_2d",
+          {"effects.surface_tension_mueller2003.surface_tension": 1.645}, ("period_rel_error",)),
     Fault("no_confinement", "the control's confinement left out (W_s = 0): the skeleton's forces alone",
           "sphere_keyframe_2d", {"effects.skeletal_control.confinement_weight": 0.0}, ("iou", "inside_fraction")),
 )
@@ -67,6 +70,11 @@ BLIND_SPOTS = (  # run and reported like the others; expected to pass their gate
           "hydrostatic_column_2d", {"fluid.eos.stiffness": 539.55},
           why_not="at rest p = rho0 g (H - y) whatever the stiffness: it only sets how much the column "
           "compresses, which no hydrostatic metric bounds"),
+    Fault("kernel_mass_curvature", "the droplet's curvature with Morris' kernel-mass correction, which does not "
+          "converge (0.915 / R on a disk at R/dx = 8)", "droplet_oscillation_2d",
+          {"effects.surface_tension_mueller2003.divergence": "kernel_mass"},
+          why_not="at the coarse tier (R/dx = 8) its weak tension leaves the period 3.9 % long, inside the 10 % gate; "
+          "the fine tier (R/dx = 16) fails it at 12.5 %, and tests/reference/test_forces.py catches the curvature itself"),
     Fault("artificial_viscosity_doubled", "artificial viscosity alpha doubled (dam break)", "dam_break_2d",
           {"effects.artificial_viscosity_monaghan1992.alpha": 0.04},
           why_not="alpha 0.02 -> 0.04 changes the front by less than the experiment's scatter"),

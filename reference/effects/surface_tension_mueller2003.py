@@ -12,15 +12,17 @@ is taken over a band of surface particles about a kernel wide, a support truncat
 needs a correction (``divergence``):
 
 * ``"kernel_mass"`` (Morris 2000 eqs. 30-34): kappa_i = -sum_j V_j (n^_j - n^_i) . grad_i W_ij, times the
-  kernel mass of all fluid neighbours over that of the band's. On a disk of concentric rings (few
-  particles per radius) it gives 0.875, 0.83, 0.83 of 1/R at R/dx = 8, 16, 32: it does not converge.
+  kernel mass of all fluid neighbours over that of the band's. On a disk of concentric rings (support
+  2.5 dx, threshold 0.1, the droplet case's) it gives 0.915, 0.887, 0.876 of 1/R at R/dx = 8, 16, 32
+  (tests/reference/test_forces.py): it does not converge.
 * ``"tangential"`` (default): the surface divergence from the renormalised gradient (Randles & Libersky
   1996; Bonet & Lok 1999) restricted to the tangent plane, where the band is well sampled:
   G_i = sum_j V_j (n^_j - n^_i) (x) grad_i W_ij,  M_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij,
   kappa_i = -tr[(P M_i P)^+ (P G_i P)],  P = I - n^_i (x) n^_i  (the projector on the tangent plane;
-  P M P has rank d - 1, so ^+ is its pseudo-inverse). It is exact for an n^ linear across the band, and
-  gives 1.13, 1.06, 1.04 of 1/R on the same disks (the band's inner particles lie at r < R, where the
-  curvature of the colour field's level set is 1/r > 1/R).
+  P M P has rank d - 1, so ^+ is its pseudo-inverse). For a linear n^ = A x, G = A M exactly, so it gives
+  tr(P A P) wherever M does not mix the normal and tangent directions (a band symmetric about its tangent
+  plane). On the same disks it gives 1.067, 1.032, 1.016 of 1/R (the band's inner particles lie at
+  r < R, where the curvature of the colour field's level set is 1/r > 1/R).
 
 ``normalise_delta = true``: the surface delta |n| must integrate to 1 across the interface (c_S goes from
 1 to 0), but a free surface has no particles outside it, so c_S at the outermost particles is still about

@@ -135,10 +135,10 @@ def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
     norm = np.sqrt((n**2).sum(axis=1))
     mean = {}
     for divergence in ("tangential", "kernel_mass"):
-        st = effect("surface_tension_mueller2003", info, surface_tension=1.0, threshold=0.1,
-                    curvature="normalised_normal", divergence=divergence)
-        surface = norm > st.threshold
-        kappa = st._geometric_curvature(ctx, n, norm, surface)
+        tension = effect("surface_tension_mueller2003", info, surface_tension=1.0, threshold=0.1,
+                         curvature="normalised_normal", divergence=divergence)
+        surface = norm > tension.threshold
+        kappa = tension._geometric_curvature(ctx, n, norm, surface)
         mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius
     tolerance = 0.10 * 8 / radius_over_dx
     assert mean["tangential"] == pytest.approx(1.0, abs=tolerance)

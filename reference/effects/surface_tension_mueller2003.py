@@ -14,7 +14,7 @@ needs a correction (``divergence``):
 * ``"kernel_mass"`` (Morris 2000 eqs. 30-34): kappa_i = -sum_j V_j (n^_j - n^_i) . grad_i W_ij, times the
   kernel mass of all fluid neighbours over that of the band's. On a disk of concentric rings (support
   2.5 dx, threshold 0.1, the droplet case's) it gives 0.915, 0.887, 0.876 of 1/R at R/dx = 8, 16, 32
-  (tests/reference/test_forces.py): it does not converge.
+  (tests/reference/test_forces.py, as the figures below): it does not converge.
 * ``"tangential"`` (default): the surface divergence from the renormalised gradient (Randles & Libersky
   1996; Bonet & Lok 1999) restricted to the tangent plane, where the band is well sampled:
   G_i = sum_j V_j (n^_j - n^_i) (x) grad_i W_ij,  M_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij,
@@ -22,7 +22,9 @@ needs a correction (``divergence``):
   P M P has rank d - 1, so ^+ is its pseudo-inverse). For a linear n^ = A x, G = A M exactly, so it gives
   tr(P A P) wherever M does not mix the normal and tangent directions (a band symmetric about its tangent
   plane). On the same disks it gives 1.067, 1.032, 1.016 of 1/R (the band's inner particles lie at
-  r < R, where the curvature of the colour field's level set is 1/r > 1/R).
+  r < R, where the curvature of the colour field's level set is 1/r > 1/R). On balls of Fibonacci shells
+  at R/dx = 8, 12, 16 it gives 0.967, 0.947, 0.996 of 2/R, where the kernel-mass correction gives 1.44,
+  1.63, 1.27.
 
 ``normalise_delta = true``: the surface delta |n| must integrate to 1 across the interface (c_S goes from
 1 to 0), but a free surface has no particles outside it, so c_S at the outermost particles is still about

@@ -146,6 +146,44 @@ def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
         assert abs(mean["kernel_mass"] - 1.0) > tolerance
 
 
+def _shell_ball(radius_over_dx):
+    """A 3D ball of concentric shells a spacing apart (shell k at radius k + 1/2, round(4 pi r_k^2) points
+    on a Fibonacci spiral, each shell turned by k radians), in units of the spacing."""
+    shells = []
+    for k in range(radius_over_dx):
+        rk = k + 0.5
+        nk = int(round(4 * PI * rk**2))
+        idx = np.arange(nk) + 0.5
+        z = 1 - 2 * idx / nk
+        phi = idx * PI * (3 - np.sqrt(5)) + k
+        s = np.sqrt(1 - z * z)
+        shells.append(rk * np.column_stack([s * np.cos(phi), s * np.sin(phi), z]))
+    return np.vstack(shells)
+
+
+@pytest.mark.parametrize("radius_over_dx", [8, 12])
+def test_tangential_curvature_of_a_ball_is_two_over_r(radius_over_dx):
+    """The same in 3D, where the tangent plane has two directions: the tangential divergence gives 0.967 and
+    0.947 of 2 / R at R/dx = 8 and 12 (0.996 at 16), within the 10 % of the 2D disk at R/dx = 8; the
+    kernel-mass correction gives 1.44 and 1.63 and fails it."""
+    dx = 0.01
+    x = _shell_ball(radius_over_dx) * dx
+    radius = radius_over_dx * dx
+    volume = 4 / 3 * PI * radius**3 / len(x)
+    ctx, info = make_context(x, mass=np.full(len(x), 1000 * volume), support=2.5 * dx, density_kernel="wendland_c2")
+    _, n, _ = ctx.colour_field
+    norm = np.sqrt((n**2).sum(axis=1))
+    mean = {}
+    for divergence in ("tangential", "kernel_mass"):
+        tension = effect("surface_tension_mueller2003", info, surface_tension=1.0, threshold=0.1,
+                         curvature="normalised_normal", divergence=divergence)
+        surface = norm > tension.threshold
+        kappa = tension._geometric_curvature(ctx, n, norm, surface)
+        mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius / 2
+    assert mean["tangential"] == pytest.approx(1.0, abs=0.10)
+    assert abs(mean["kernel_mass"] - 1.0) > 0.10
+
+
 @pytest.mark.parametrize("dim,support_factor", [(2, 3.0), (3, 3.0), (2, 4.0)])
 def test_morris_lattice_correction_makes_the_laplacian_of_a_quadratic_exact(dim, support_factor):
     """On a perfect lattice with the masses every case is built with (m = rho0 / sum W, skelsph.build), the

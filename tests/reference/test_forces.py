@@ -119,17 +119,15 @@ def _ring_disk(radius_over_dx):
     return np.vstack(rings)
 
 
-@pytest.mark.parametrize("radius_over_dx", [8, 16, 32])
-def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
-    """The geometric curvature -div(n^) of a disk's surface band (support 2.5 dx, threshold 0.1, the droplet
-    case's), averaged with the surface delta |n| as the force weights it: the tangential renormalised
-    divergence gives 1.067, 1.032, 1.016 / R at R/dx = 8, 16, 32 (its bias, the band's inner particles at
-    r < R, falls like dx / R), within 10, 5 and 2.5 % (half the bias per doubling, from 8 dx's 10 %).
-    Morris' kernel-mass correction gives 0.915, 0.887, 0.876 / R: no convergence, and it fails at 16 and 32."""
+def _mean_curvature_over_exact(points, radius_over_dx):
+    """{divergence: the surface band's mean geometric curvature / (d - 1) / R} for a disk or ball of ``points``
+    (in spacings; dx = 0.01 m, equal volumes filling the radius R), with the droplet case's support 2.5 dx
+    and threshold 0.1, averaged with the surface delta |n| as the force weights it."""
     dx = 0.01
-    x = _ring_disk(radius_over_dx) * dx
+    x = points * dx
+    dim = x.shape[1]
     radius = radius_over_dx * dx
-    volume = PI * radius**2 / len(x)
+    volume = (PI * radius**2 if dim == 2 else 4 / 3 * PI * radius**3) / len(x)
     ctx, info = make_context(x, mass=np.full(len(x), 1000 * volume), support=2.5 * dx, density_kernel="wendland_c2")
     _, n, _ = ctx.colour_field
     norm = np.sqrt((n**2).sum(axis=1))
@@ -139,7 +137,18 @@ def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
                          curvature="normalised_normal", divergence=divergence)
         surface = norm > tension.threshold
         kappa = tension._geometric_curvature(ctx, n, norm, surface)
-        mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius
+        mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius / (dim - 1)
+    return mean
+
+
+@pytest.mark.parametrize("radius_over_dx", [8, 16, 32])
+def test_tangential_curvature_of_a_disk_converges_to_one_over_r(radius_over_dx):
+    """The geometric curvature -div(n^) of a disk's surface band (support 2.5 dx, threshold 0.1, the droplet
+    case's), averaged with the surface delta |n| as the force weights it: the tangential renormalised
+    divergence gives 1.067, 1.032, 1.016 / R at R/dx = 8, 16, 32 (its bias, the band's inner particles at
+    r < R, falls like dx / R), within 10, 5 and 2.5 % (half the bias per doubling, from 8 dx's 10 %).
+    Morris' kernel-mass correction gives 0.915, 0.887, 0.876 / R: no convergence, and it fails at 16 and 32."""
+    mean = _mean_curvature_over_exact(_ring_disk(radius_over_dx), radius_over_dx)
     tolerance = 0.10 * 8 / radius_over_dx
     assert mean["tangential"] == pytest.approx(1.0, abs=tolerance)
     if radius_over_dx >= 16:
@@ -166,20 +175,7 @@ def test_tangential_curvature_of_a_ball_is_two_over_r(radius_over_dx):
     """The same in 3D, where the tangent plane has two directions: the tangential divergence gives 0.967 and
     0.947 of 2 / R at R/dx = 8 and 12 (0.996 at 16), within the 10 % of the 2D disk at R/dx = 8; the
     kernel-mass correction gives 1.44 and 1.63 and fails it."""
-    dx = 0.01
-    x = _shell_ball(radius_over_dx) * dx
-    radius = radius_over_dx * dx
-    volume = 4 / 3 * PI * radius**3 / len(x)
-    ctx, info = make_context(x, mass=np.full(len(x), 1000 * volume), support=2.5 * dx, density_kernel="wendland_c2")
-    _, n, _ = ctx.colour_field
-    norm = np.sqrt((n**2).sum(axis=1))
-    mean = {}
-    for divergence in ("tangential", "kernel_mass"):
-        tension = effect("surface_tension_mueller2003", info, surface_tension=1.0, threshold=0.1,
-                         curvature="normalised_normal", divergence=divergence)
-        surface = norm > tension.threshold
-        kappa = tension._geometric_curvature(ctx, n, norm, surface)
-        mean[divergence] = np.average(kappa[surface], weights=norm[surface]) * radius / 2
+    mean = _mean_curvature_over_exact(_shell_ball(radius_over_dx), radius_over_dx)
     assert mean["tangential"] == pytest.approx(1.0, abs=0.10)
     assert abs(mean["kernel_mass"] - 1.0) > 0.10
 

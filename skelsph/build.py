@@ -254,6 +254,30 @@ def _check_targets_in_domain(case: Case, control) -> None:
                             f"leave the domain {lo.tolist()}..{hi.tolist()} m")
 
 
+# the published method's SPH (Müller et al. 2003; the paper §3): its pressure, viscosity and surface tension,
+# gravity, and the control; density by poly6, pressure from an equation of state
+PUBLISHED_EFFECTS = ("pressure_mueller2003", "viscosity_mueller2003", "surface_tension_mueller2003", "gravity",
+                     "skeletal_control")
+
+
+def _check_published(case: Case, control) -> None:
+    """A control row that names the published method runs the paper's SPH and nothing else."""
+    if control.method != "published":
+        return
+    where = "effects.skeletal_control.method"
+    for e in case["effects"]:
+        if e["type"] not in PUBLISHED_EFFECTS:
+            raise CaseError(case.file, f"effects.{e['type']}", e["type"], "the published method's SPH is Müller et "
+                            f"al. 2003's ({', '.join(PUBLISHED_EFFECTS)}); name another method in {where}")
+    if case["sph"]["density_kernel"] != "poly6":
+        raise CaseError(case.file, "sph.density_kernel", case["sph"]["density_kernel"],
+                        f"the published method's density kernel is poly6; name another method in {where}")
+    solver = (case.data.get("pressure_solver") or {}).get("type", "weakly_compressible")
+    if solver != "weakly_compressible":
+        raise CaseError(case.file, "pressure_solver.type", solver,
+                        f"the published method's pressure comes from an equation of state; name another method in {where}")
+
+
 def build(case: Case, variant: str = "reference", fallback: bool = False) -> Simulation:
     """A ready-to-run Simulation of ``case`` with the named variant (``variants.VARIANTS``: reference,
     numba, numba_fastmath, numba_float32). ``fallback`` lets the reference run the effects a variant lacks."""
@@ -316,6 +340,7 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     )
     control = next((e for e in effects if e.name == "skeletal_control"), None)
     if control is not None:
+        _check_published(case, control)
         _check_targets_in_domain(case, control)
     state = build_state(case, mass, control, sound_speed=float(eos.sound_speed))
     state.density[:] = rho0 * state.mass / mass  # initial density (the continuity form integrates it from here)

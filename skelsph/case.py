@@ -232,6 +232,11 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
         raise CaseError(file, key, value, f"{origin} names no effect of this case (effect {parts[1]!r} is not declared)")
     node = raw
     for depth, part in enumerate(parts[:-1]):
+        if isinstance(node, list) and part.isdigit():  # an array of tables by index: fluid_blocks.0.jitter
+            if int(part) >= len(node) or not isinstance(node[int(part)], dict):
+                raise CaseError(file, key, value, f"{origin}: {'.'.join(parts[:depth])} has no entry {part}")
+            node = node[int(part)]
+            continue
         if part not in node:
             # allow creating tables the schema knows (e.g. a tolerance entry), refuse others
             if (parts[0] == "validation" and depth >= 1) or (parts[0] in ("guard", "pressure_solver") and len(parts) == 2):
@@ -239,7 +244,7 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
             else:
                 raise CaseError(file, key, value, f"{origin} names no key of this case")
         node = node[part]
-        if not isinstance(node, dict):
+        if not isinstance(node, (dict, list)) or (isinstance(node, list) and depth == len(parts) - 2):
             raise CaseError(file, key, value, f"{origin} names no key of this case")
     leaf = parts[-1]
     section = parts[0]
@@ -248,6 +253,8 @@ def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> 
         allowed = True
     if not allowed and section == "fluid" and len(parts) == 3 and parts[1] == "eos":
         allowed = True
+    if not allowed and section == "fluid_blocks" and len(parts) == 3:
+        allowed = leaf in SCHEMA["fluid_block"]
     if not allowed and section == "validation":
         allowed = True
     if not allowed and section == "guard" and len(parts) == 2:

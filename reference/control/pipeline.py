@@ -58,10 +58,7 @@ def volume_sampling(target: Target, spacing: float, rest_density: float, lattice
     grid = voxelise(target, spacing)
     if not grid.mask.any():
         raise ValueError(f"target {target.name} holds no voxel at spacing {spacing} m (empty or too small)")
-    lo, hi = target.bounds()
-    axes = [np.arange(lo[k] + 0.5 * lattice_spacing, hi[k], lattice_spacing) for k in range(target.dim)]
-    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1).reshape(-1, target.dim)
-    pts = pts[target.inside(pts)] if len(pts) else pts
+    pts = volume_lattice(target, lattice_spacing)
     if not len(pts):
         occ = grid.occupied()
         pts = occ[[np.argmin(np.linalg.norm(occ - occ.mean(axis=0), axis=1))]]
@@ -71,6 +68,31 @@ def volume_sampling(target: Target, spacing: float, rest_density: float, lattice
     fit = RBFFit(pts, radii, weights, 0.0, 0, Agreement(0.0, 0.0, 0.0, 0.0, 0.0), {}, 0, 0)
     particles = SkeletalParticles(pts, np.full(n, 3))  # origin 3: volume sample
     return KeyframeSkeleton(target, grid, None, particles, fit, {"placement": time.perf_counter() - t0})
+
+
+def volume_lattice(target: Target, lattice_spacing: float) -> np.ndarray:
+    """The centres of the lattice cells of side ``lattice_spacing`` over the target's bounds that lie inside it."""
+    lo, hi = target.bounds()
+    axes = [np.arange(lo[k] + 0.5 * lattice_spacing, hi[k], lattice_spacing) for k in range(target.dim)]
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1).reshape(-1, target.dim)
+    return pts[target.inside(pts)] if len(pts) else pts
+
+
+def spacing_for_count(target: Target, count: int, smallest: float) -> float:
+    """The lattice spacing L >= ``smallest`` whose volume samples number closest to ``count`` (bisection on
+    log L: the count falls as L grows), so the baseline can be matched on control-particle count."""
+    lo, hi = target.bounds()
+    a, b = np.log(smallest), np.log(float(np.max(hi - lo)))
+    best = (abs(len(volume_lattice(target, np.exp(b))) - count), float(np.exp(b)))
+    for _ in range(40):
+        mid = 0.5 * (a + b)
+        n = len(volume_lattice(target, np.exp(mid)))
+        best = min(best, (abs(n - count), float(np.exp(mid))))
+        if n > count:
+            a = mid
+        else:
+            b = mid
+    return best[1]
 
 
 def groups_of(particles: np.ndarray, grid: VoxelGrid) -> np.ndarray:

@@ -20,9 +20,35 @@ SPH system"): each skeletal particle's forces are scaled by its fitted RBF weigh
 density, s_c = W_c(t) / rho0, so a particle the fit gives zero weight pulls with nothing. W_c(t)
 interpolates between keyframes as the positions do (reference.control.motion).
 
-Confinement (an extension, not in the paper; off when ``confinement_weight`` W_s = 0): the keyframe's
-target itself, through its signed distance phi (m, < 0 inside), holds the fluid in the shape. A fluid
-particle outside the shape is pushed back along the distance's gradient,
+RBF shape force (``field_weight`` W_f, m/s^2; 0: off): the skeleton's own fitted density model
+(paper §4.1) as the shape. With the fitted radii r_c = h_c / kappa and weights W_c(t) carried by the
+motion,
+
+  rho^(x) = sum_c W_c exp(-|x - x_c|^2 / r_c^2),   grad rho^ = sum_c 2 W_c exp(...) (x_c - x) / r_c^2,
+
+a fluid particle below the level l rho0 (``field_level`` l, default 1/2: the half level, as the colour
+field's) is pushed up the gradient, with the first-order distance to the level phi^ = (l rho0 - rho^) /
+|grad rho^| (m) in the confinement's form below:
+
+  a^f_i = W_f min(1, (phi^_i + dx/2) / dx) grad rho^_i / |grad rho^_i|      for phi^_i + dx/2 > 0.
+
+Terms beyond 3 r_c are dropped (exp(-9) ~ 1e-4 of a centre's peak). It reads only what the skeleton and
+its fit carry, so it moves with the skeleton and acts in every phase of the motion.
+
+Methods (``method``, required; each row of the page names the one that produced it):
+  published        the paper as written: fitted weights, attraction and velocity forces, nothing else
+                   (the suite also checks its SPH is Müller 2003's)
+  skeletal         anything the skeleton and its fit carry (the RBF shape force, contour particles,
+                   either weighting, any gains); never the target's geometry while stepping
+  distance_field   the skeletal forces plus the confinement below, which reads the target's signed
+                   distance every step: distance-field feedback (as in level-set liquid control, e.g.
+                   Shi & Yu 2005), not skeletal control; an upper bound beside the others
+  volume_sampling  Thürey et al. 2006's baseline: control particles through the target's volume, uniform
+                   gains, no fit and no other force
+
+Confinement (distance_field only; ``confinement_weight`` W_s > 0): the keyframe's target itself,
+through its signed distance phi (m, < 0 inside), holds the fluid in the shape. A fluid particle outside
+the shape is pushed back along the distance's gradient,
 
   a^s_i = W_s b(t) min(1, phi'_i / dx) (-grad phi_i / |grad phi_i|)      for phi'_i > 0, else 0,
 
@@ -30,11 +56,9 @@ with phi' = phi + dx/2 (a particle stands for the cell of side dx around it, so 
 inside the surface, as the lattice that fills the target places it; the push reaches W_s one spacing
 farther out) and grad phi by central differences of step dx/4. The shape is the next keyframe's target.
 b(t) = 1 while a keyframe's shape is held (two successive keyframes with the same target, and after the
-last keyframe); b = 0 while the skeleton moves from one shape to another: the skeleton alone carries the
-fluid there (confining it to the next shape early flings the fluid ahead of the skeleton: measured on
-sphere_keyframe_2d, IoU 0.81 at the keyframe with b = s against 0.91 with b = 0). Under scripted paths
-each group carries its part of the target along its path (a point belongs to the group of its nearest
-skeletal particle), b = 1.
+last keyframe); b = 0 while the skeleton moves from one shape to another (confining the fluid to the
+next shape early flings it ahead of the skeleton). Under scripted paths each group carries its part of
+the target along its path (a point belongs to the group of its nearest skeletal particle), b = 1.
 """
 
 from __future__ import annotations
@@ -46,7 +70,7 @@ import numpy as np
 from scipy.spatial import cKDTree  # filtered velocity neighbours
 
 from ..control.motion import KeyframeMotion, PathMotion
-from ..control.pipeline import groups_of, skeletonise, volume_sampling
+from ..control.pipeline import groups_of, skeletonise, spacing_for_count, volume_sampling
 from ..control.targets import make_target
 from ..params import EffectParamError, Param, non_negative, positive
 from .base import Effect
@@ -56,6 +80,35 @@ from .base import Effect
 # that builds the same case again (a companion run without control, an equivalence test) reuses them.
 # The skeletons are never modified (the motion copies their positions).
 _SKELETONS: dict[str, object] = {}
+
+METHODS = ("published", "skeletal", "distance_field", "volume_sampling")
+FIELD_CUTOFF = 3.0  # RBF terms beyond FIELD_CUTOFF r_c are dropped (exp(-9) ~ 1e-4 of the peak)
+
+
+def check_method(p: dict) -> None:
+    """Refuse a parameter set its ``method`` does not allow (module doc): the target's geometry while
+    stepping only under distance_field; volume placement only under volume_sampling; the published method
+    and the baseline with none of the suite's additions."""
+    method = p["method"]
+    rules = [
+        ("confinement_weight", p["confinement_weight"] > 0, method == "distance_field",
+         "the confinement reads the target's geometry while stepping: method = \"distance_field\" only"),
+        ("confinement_weight", p["confinement_weight"] <= 0, method != "distance_field",
+         "method = \"distance_field\" needs a confinement_weight > 0"),
+        ("placement", p["placement"] == "volume", method == "volume_sampling",
+         "volume placement is the baseline: method = \"volume_sampling\" only"),
+        ("placement", p["placement"] != "volume", method != "volume_sampling",
+         "method = \"volume_sampling\" places its particles through the volume (placement = \"volume\")"),
+        ("field_weight", p["field_weight"] > 0, method in ("skeletal", "distance_field"),
+         "the RBF shape force is the suite's skeletal extension, not part of the published method or the baseline"),
+        ("weighting", p["weighting"] != "fitted", method != "published",
+         "the published method scales each skeletal particle by its fitted weight (weighting = \"fitted\")"),
+        ("weighting", p["weighting"] != "uniform", method != "volume_sampling",
+         "volume sampling has no fit: weighting = \"uniform\""),
+    ]
+    for key, applies, allowed, reason in rules:
+        if applies and not allowed:
+            raise EffectParamError(key, p[key], f"{reason} (method = {method!r})")
 
 
 class SkeletalControl(Effect):
@@ -68,7 +121,12 @@ class SkeletalControl(Effect):
         "mode": Param("str", "plain", choices=("plain", "detail_preserving")),
         "weighting": Param("str", "uniform", doc="s_c: uniform (1) or fitted (W_c / rho0, the paper)",
                            choices=("uniform", "fitted")),
-        "confinement_weight": Param("float", 0.0, "m/s^2", "W_s of the model confinement (0: off)", check=non_negative),
+        "method": Param("str", doc="the control method this row runs (module doc)", choices=METHODS),
+        "confinement_weight": Param("float", 0.0, "m/s^2", "W_s of the confinement (distance_field only)",
+                                    check=non_negative),
+        "field_weight": Param("float", 0.0, "m/s^2", "W_f of the RBF shape force (0: off)", check=non_negative),
+        "field_level": Param("float", 0.5, doc="l: the RBF shape is rho^ >= l rho0",
+                             check=lambda v: None if 0 < v < 1 else "must lie in (0, 1)"),
         "easing": Param("str", "linear", doc="keyframe interpolation", choices=("linear", "smoothstep")),
         "filter_factor": Param("float", 2.0, doc="h_f / support radius for the filtered velocity", check=positive),
         "kappa": Param("float", 2.0, doc="h_c = kappa h_i", check=positive),
@@ -84,6 +142,8 @@ class SkeletalControl(Effect):
                            "volume sampling, the baseline: reference.control.pipeline)", choices=("skeleton", "volume")),
         "volume_spacing": Param("float", 0.0, "m", "lattice spacing of volume sampling (0: max_arc_spacing)",
                                 check=non_negative),
+        "volume_count": Param("str", "lattice", doc="lattice (the lattice of volume_spacing) or skeleton (the spacing "
+                              "whose samples match the skeleton's particle count)", choices=("lattice", "skeleton")),
         "reeb_axis": Param("int", -1, doc="height axis of the Reeb graph (-1: the principal axis)",
                            check=lambda v: None if v >= -1 else "must be -1 or an axis index"),
         "start_time": Param("float", 0.0, "s", check=non_negative),
@@ -94,7 +154,10 @@ class SkeletalControl(Effect):
         super().__init__(params, sim)
         p = params
         self.W_a, self.W_v = p["attraction_weight"], p["velocity_weight"]
+        check_method(p)
+        self.method = p["method"]
         self.W_s = p["confinement_weight"]
+        self.W_f, self.field_level = p["field_weight"], p["field_level"]
         self.spacing, self.support_radius = sim.spacing, sim.support_radius
         self.fitted = p["weighting"] == "fitted"
         self.rest_density = sim.rest_density
@@ -125,18 +188,20 @@ class SkeletalControl(Effect):
                 axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
                 volume = p["placement"] == "volume"
                 lattice = p["volume_spacing"] or p["max_arc_spacing"]
+                skeleton_key = json.dumps([k["target"], sim.dim, args, axis, conserve], sort_keys=True, default=str)
+                if volume and p["volume_count"] == "skeleton":  # as many samples as the skeleton has particles
+                    count = self._built(skeleton_key, lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve),
+                                        k["target"], sim.dim).particles.n
+                    lattice = json.dumps(["count", count])
                 key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
                                  sort_keys=True, default=str)
                 self.fits_reused += key in _SKELETONS
-                if key not in _SKELETONS:
-                    target = make_target(k["target"], sim.dim)
-                    if target.dim != sim.dim:
-                        raise ValueError(f"a {target.dim}D target in a {sim.dim}D case")
-                    if volume:
-                        _SKELETONS[key] = volume_sampling(target, spacing, sim.rest_density, lattice)
-                    else:
-                        _SKELETONS[key] = skeletonise(target, *args, axis=axis, conserve_mass=conserve)
-                self.skeletons.append(_SKELETONS[key])
+                if volume:
+                    build = (lambda t: volume_sampling(t, spacing, sim.rest_density, spacing_for_count(t, count, spacing))) \
+                        if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, sim.rest_density, lattice))
+                else:
+                    build = lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve)  # noqa: E731
+                self.skeletons.append(self._built(key, build, k["target"], sim.dim))
             except KeyError as exc:
                 raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
             except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
@@ -154,6 +219,16 @@ class SkeletalControl(Effect):
         self.start_time, self.release_time = p["start_time"], p["release_time"]
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
         self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
+
+    @staticmethod
+    def _built(key: str, build, spec: dict, dim: int):
+        """The skeleton memoised under ``key`` (_SKELETONS), built from the target ``spec`` if absent."""
+        if key not in _SKELETONS:
+            target = make_target(spec, dim)
+            if target.dim != dim:
+                raise ValueError(f"a {target.dim}D target in a {dim}D case")
+            _SKELETONS[key] = build(target)
+        return _SKELETONS[key]
 
     def info(self, fluid_mass: float) -> dict:
         """Per keyframe: Reeb graph, skeletal particles, RBF fit (lambda, timings, solver agreement)
@@ -184,7 +259,8 @@ class SkeletalControl(Effect):
                 "skeletal_origin": sk.particles.origin.tolist(),
             })
         return {"keyframes": out, "control_particles": int(self.motion.n), "mode": self.params["mode"],
-                "weighting": self.params["weighting"], "confinement_weight": self.W_s,
+                "method": self.method, "weighting": self.params["weighting"], "confinement_weight": self.W_s,
+                "field_weight": self.W_f,
                 "placement": self.params["placement"],
                 "setup_seconds_per_keyframe": [float(sum(v for k, v in sk.timings.items() if k in
                                                          ("reeb_graph", "placement", "rbf_fit_total")))
@@ -310,6 +386,45 @@ class SkeletalControl(Effect):
         held = shape["specs"][k] == shape["specs"][k + 1] or t <= times[0]
         return shape["targets"][k + 1], x, 1.0 if held else 0.0
 
+    def coverage_deficits(self, x: np.ndarray, volume: np.ndarray, t: float) -> np.ndarray:
+        """alpha_c = 1 - min(1, sum_i V_i W(|x_c - x_i|, h_c)) (S20) of every skeletal particle at time t,
+        for fluid points x of volumes V (m^d)."""
+        xc, _, hc = self.motion.state(t)
+        c, j = self.pairs_within(xc, hc, x)
+        q = 1.0 - ((xc[c] - x[j]) ** 2).sum(axis=1) / hc[c] ** 2
+        coverage = np.bincount(c, weights=volume[j] * q**3, minlength=len(xc)) * self._poly6_peak(hc)
+        return 1.0 - np.minimum(1.0, coverage)
+
+    def field_state(self, t: float):
+        """(x_c, r_c, W_c) of the skeleton's RBF density model at time t: the fitted radii are the control
+        radii / kappa."""
+        xc, _, hc = self.motion.state(t)
+        return xc, hc / self.params["kappa"], self.motion.weights_at(t)
+
+    def field(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(rho^, grad rho^) at the points x (kg/m^3, kg/m^4; module doc), from the skeleton alone."""
+        xc, rc, wc = self.field_state(t)
+        c, j = self.pairs_within(xc, FIELD_CUTOFF * rc, x)
+        d = xc[c] - x[j]  # x_c - x
+        e = wc[c] * np.exp(-np.einsum("ij,ij->i", d, d) / rc[c] ** 2)
+        rho = np.bincount(j, weights=e, minlength=len(x))
+        grad = np.stack([np.bincount(j, weights=2.0 * e * d[:, k] / rc[c] ** 2, minlength=len(x))
+                         for k in range(self.dim)], axis=1)
+        return rho, grad
+
+    def shape_force(self, x: np.ndarray, t: float) -> np.ndarray:
+        """a^f (m/s^2) at the points x (the RBF shape force, module doc); zero where W_f = 0."""
+        a = np.zeros_like(x)
+        if self.W_f <= 0 or not len(x):
+            return a
+        rho, grad = self.field(x, t)
+        norm = np.linalg.norm(grad, axis=1)
+        gap = self.field_level * self.rest_density - rho  # > 0 below the level
+        out = np.flatnonzero((norm > 0) & (gap > -0.5 * self.spacing * norm))  # phi^ + dx/2 > 0
+        phi = gap[out] / norm[out] + 0.5 * self.spacing
+        a[out] = (self.W_f * np.minimum(1.0, phi / self.spacing) / norm[out])[:, None] * grad[out]
+        return a
+
     def confinement(self, x: np.ndarray, t: float) -> np.ndarray:
         """a^s (m/s^2) at the points x (see the module doc); zero where W_s = 0."""
         a = np.zeros_like(x)
@@ -358,8 +473,10 @@ class SkeletalControl(Effect):
             for k in range(self.dim):
                 pair = attraction * d[k] + drag * (vc[c, k] - u[:, k])
                 a[:, k] = np.bincount(i, weights=pair, minlength=st.n)
+        fluid = np.flatnonzero(st.fluid)
+        if self.W_f > 0:
+            a[fluid] += self.shape_force(st.position[fluid], st.time)
         if self.W_s > 0:
-            fluid = np.flatnonzero(st.fluid)
             a[fluid] += self.confinement(st.position[fluid], st.time)
         self.seconds += time.thread_time() - t0
         return a

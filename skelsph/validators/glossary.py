@@ -47,9 +47,17 @@ METRICS: dict[str, tuple[str, str]] = {
     "first_peak_rel_error_<probe>": ("1", "|first peak_sim / first peak_data - 1| at the probe"),
     "pressure_mean_abs_error_<probe>": ("1", "mean |P_sim - P_data| at the data's times from the data's impact on"),
     # shape_match
-    "iou": ("1", "voxel intersection over union of the fluid's colour-field image with the target"),
-    "part_iou_min": ("1", "the worst IoU of the target's parts (a hand's fingers, a text's letters)"),
+    "iou": ("1", "voxel (dx/2) intersection over union of the fluid's colour-field image with the target"),
+    "part_iou_min": ("1", "the worst IoU of the target's parts (a hand's fingers, a text's letters), each in its "
+                     "own disjoint region"),
     "iou_later": ("1", "iou a stated time after the metric time (the shape holds)"),
+    "iou_start": ("1", "iou at the start of the run (a shape formed in flight starts low)"),
+    "density_inside_mean": ("1", "mean rho / rho0 of the fluid particles inside the target"),
+    "density_inside_max": ("1", "largest rho / rho0 of a fluid particle inside the target"),
+    "coverage_deficit": ("1", "mean over the skeletal particles of alpha_c = 1 - min(1, coverage_c)"),
+    "misplaced_fraction": ("1", "half the summed |fluid particles nearest each skeletal particle - those that fill "
+                           "the target's voxels nearest it| over the target's total"),
+    "fit_count_error": ("1", "half the summed |the fit's count n_c - the target's count nearest c| over the target's total"),
     "chamfer_over_dx": ("1", "symmetric Chamfer distance fluid particles / target voxels, over dx"),
     "surface_chamfer_over_dx": ("1", "symmetric Chamfer distance between the fluid's and the target's surface voxels, over dx"),
     "inside_fraction": ("1", "fraction of fluid particles within dx/2 of the target or inside it"),

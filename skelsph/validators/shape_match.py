@@ -19,29 +19,36 @@ from .base import CaseWithout, Validator, figure_for, register, wall_metrics
 class ShapeMatch(Validator):
     """How well the fluid takes the shape of a control target (sphere keyframe, hand, letters).
 
-    The fluid's voxel image (cells of size dx) is the half level of its colour field,
-    c(x) = sum_j V_j W(x - x_j) >= 1/2 with the case's density kernel and V_j = m_j / rho_j
-    (reference.control.voxels.colour_image). At each observation: IoU with the voxelised target of
-    the last keyframe. Metrics, at the observation nearest to ``metric_time`` (default: the last
-    keyframe time):
+    The target is voxelised at dx/2 (``voxel_fraction`` x dx: finer than a finger's gap at every tier);
+    the fluid's image on the same voxels is the half level of its colour field, c(x) = sum_j V_j W(x -
+    x_j) >= 1/2 with the case's density kernel and V_j = m_j / rho_j (reference.control.voxels.colour_image).
+    At each observation: IoU with the voxelised target of the last keyframe. Metrics, at the observation
+    nearest to ``metric_time`` (default: the last keyframe time):
       iou                 voxel intersection over union with the target
+      part_iou_min        the worst IoU of the target's parts, each within its own region, the regions
+                          disjoint: a voxel belongs to the part nearest to it (a hand's finger capsules and
+                          its palm; a text's letters, by the distance transform) and to none farther than
+                          dx from every part, so a finger's region holds no palm and no neighbour; every
+                          part's IoU is in validator_info.parts (absent: one part)
+      density_inside_mean the mean rho / rho0 of the fluid particles inside the target (and its max,
+      density_inside_max  below): the colour weight V = m / rho fills a voxel with compressed fluid as
+                          with fluid at rest, so a shape held by compression must show here
+      iou_start           iou at the start (the shape is formed in flight, not built in place)
+      iou_later           iou at ``later`` seconds after the metric time (absent when later = 0)
       chamfer_over_dx     symmetric Chamfer distance (fluid particles vs target voxel centres) / dx
       inside_fraction     fraction of fluid particles with signed distance <= dx/2
-      surface_chamfer_over_dx  symmetric Chamfer distance between the surfaces, the boundary voxels of the
-                          fluid's image and of the target's (mask & ~erosion) / dx: how plausible the
-                          surface is (the paper's claim for contours), reported
-      part_iou_min        the worst IoU of the target's parts, each within its own region: a hand's five
-                          fingers (each finger's capsule dilated by 1 dx), or the connected parts of any
-                          other target with more than one (a text's letters: each part's voxels dilated by
-                          1 dx); every part's IoU is listed in validator_info.parts (absent: one part)
-      iou_later           iou at ``later`` seconds after the metric time (smoke: the shape holds while it
-                          is held; absent when later = 0)
+      surface_chamfer_over_dx  symmetric Chamfer distance between the surfaces (the boundary voxels of the
+                          fluid's image and of the target's) / dx, reported
+      coverage_deficit    the mean over the skeletal particles of the control's alpha_c = 1 - min(1,
+                          coverage_c) at the metric time (skeletal_control), reported: where the skeleton
+                          still pulls
+      misplaced_fraction  (1/2) sum_c |N_c - T_c| / sum_c T_c at the metric time: N_c the fluid particles
+                          nearest to skeletal particle c, T_c the particles at rest that fill the target's
+                          voxels nearest to c; 0 for a perfect fill, reported: where the fluid went
+      fit_count_error     (1/2) sum_c |n_c - T_c| / sum_c T_c, n_c = W_c (sqrt(pi) r_c)^d / m the count the
+                          fit gives c (the paper's n_i), reported: how well the fit apportions the fluid
       mass_change         |M(t) - M(0)| / M(0) over the fluid (exactly 0: particles keep their mass)
-      control_share       the control effect's own wall time (its force and its time-step limit, the
-                          step profile's skeletal_control) / the wall time of the steps, over the run:
-                          observations, frames and the set-up (skeleton, fit: setup_seconds) are outside
-                          both. Reported, not gated (a cost, measured under the machine's load): the
-                          paper's claim that control costs little is benchmarks/test_control_cost.py
+      control_share       the control effect's own wall time / the wall time of the steps, reported
       iou_uncontrolled    iou of the same case run with the control effect removed (0: not run)
     """
 
@@ -50,9 +57,12 @@ class ShapeMatch(Validator):
         "metric_time": Param("float", -1.0, "s", "when the shape metrics are taken (<0: last keyframe time)"),
         "compare_uncontrolled": Param("bool", True, doc="also run the case without control and report its IoU"),
         "later": Param("float", 0.0, "s", "iou_later is taken this long after the metric time (0: not taken)"),
+        "voxel_fraction": Param("float", 0.5, doc="voxel side / dx of the metric's images",
+                                check=lambda v: None if 0 < v <= 1 else "must lie in (0, 1]"),
     }
-    metrics = ("iou", "part_iou_min", "iou_later", "chamfer_over_dx", "surface_chamfer_over_dx", "inside_fraction",
-               "mass_change", "control_share", "iou_uncontrolled",
+    metrics = ("iou", "part_iou_min", "iou_later", "iou_start", "density_inside_mean", "density_inside_max",
+               "chamfer_over_dx", "surface_chamfer_over_dx", "inside_fraction", "coverage_deficit",
+               "misplaced_fraction", "fit_count_error", "mass_change", "control_share", "iou_uncontrolled",
                "wall_crossings", "wall_penetrations")
 
     def __init__(self, params, case):
@@ -75,43 +85,84 @@ class ShapeMatch(Validator):
         return self._target_obj
 
     def shape_metrics(self, state, spacing, kernel):
+        from scipy import ndimage
+
         from reference.control.voxels import chamfer, colour_image, iou, voxelise_inside
 
         target = self._target(None)
         f = state.fluid
         pts = state.position[f]
+        voxel = self.params["voxel_fraction"] * spacing
         lo, hi = target.bounds()
         lo = np.minimum(lo, pts.min(axis=0)) - 2 * spacing
         hi = np.maximum(hi, pts.max(axis=0)) + 2 * spacing
-        grid = voxelise_inside(target.inside, lo, hi, spacing, self.case.dim)
+        grid = voxelise_inside(target.inside, lo, hi, voxel, self.case.dim)
         fluid = colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
         inside_pts = grid.centres()[grid.mask.ravel()]
         parts = [iou(fluid & region, grid.mask & region) for region in self._part_regions(target, grid, spacing)]
-        from scipy import ndimage
-
         centres = grid.centres()
         surfaces = [centres[(m & ~ndimage.binary_erosion(m)).ravel()] for m in (fluid, grid.mask)]
+        sd = target.signed_distance(pts)
+        rho = state.density[f][sd <= 0] / self.case["fluid"]["rest_density"]
         return {
             "iou": iou(fluid, grid.mask), "parts": parts,
             "surface_chamfer_over_dx": chamfer(*surfaces) / spacing if all(len(x) for x in surfaces) else math.inf,
             "chamfer_over_dx": chamfer(pts, inside_pts) / spacing,
-            "inside_fraction": float(np.mean(target.signed_distance(pts) <= 0.5 * spacing)),
+            "inside_fraction": float(np.mean(sd <= 0.5 * spacing)),
+            "density_inside_mean": float(rho.mean()) if len(rho) else math.nan,
+            "density_inside_max": float(rho.max()) if len(rho) else math.nan,
         }
 
     @staticmethod
     def _part_regions(target, grid, spacing):
-        """Boolean voxel regions of the target's parts (see part_iou_min): fingers, or connected parts."""
+        """Disjoint boolean voxel regions of the target's parts (see part_iou_min): each voxel within dx
+        of a part goes to its nearest part (a hand's palm is a part with no region of its own)."""
         from scipy import ndimage
 
         centres = grid.centres()
         if hasattr(target, "fingers"):
             from reference.control.targets import capsule_distance
 
-            return [(capsule_distance(centres, a, b, r) <= spacing).reshape(grid.mask.shape) for a, b, r in target.fingers()]
+            dist = np.stack([capsule_distance(centres, a, b, r) for a, b, r in target.segments])
+            nearest = np.argmin(dist, axis=0)
+            close = dist.min(axis=0) <= spacing
+            first = len(target.segments) - len(target.fingers())  # the fingers are the last segments
+            return [((nearest == k) & close).reshape(grid.mask.shape) for k in range(first, len(target.segments))]
         labels, n = ndimage.label(grid.mask)
         if n < 2:
             return []
-        return [ndimage.binary_dilation(labels == k) for k in range(1, n + 1)]  # one voxel = 1 dx
+        far, index = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        nearest = labels[tuple(index)]
+        close = far * grid.spacing <= spacing
+        return [(nearest == k) & close for k in range(1, n + 1)]
+
+    def control_diagnostics(self, sim) -> dict:
+        """coverage_deficit, misplaced_fraction and fit_count_error (class doc), and the per-skeletal-particle
+        figures behind them."""
+        from scipy.spatial import cKDTree
+
+        from reference.control.voxels import voxelise
+
+        control = self._control(sim)
+        st = sim.state
+        f = np.flatnonzero(st.fluid)
+        alpha = control.coverage_deficits(st.position[f], st.mass[f] / st.density[f], st.time)
+        xc, rc, wc = control.field_state(st.time)
+        particle_volume = float(np.mean(st.mass[f])) / self.case["fluid"]["rest_density"]
+        if not hasattr(self, "_target_cells"):
+            grid = voxelise(self._target(None), self.params["voxel_fraction"] * sim.spacing)
+            self._target_cells = (grid.occupied(), grid.spacing ** self.case.dim)
+        cells, cell_volume = self._target_cells
+        tree = cKDTree(xc)
+        expected = np.bincount(tree.query(cells)[1], minlength=len(xc)) * cell_volume / particle_volume  # T_c
+        held = np.bincount(tree.query(st.position[f])[1], minlength=len(xc))  # N_c
+        carried = wc * (np.sqrt(np.pi) * rc) ** self.case.dim / float(np.mean(st.mass[f]))  # n_c
+        total = max(expected.sum(), 1e-300)
+        return {"coverage_deficit": float(alpha.mean()),
+                "misplaced_fraction": float(0.5 * np.abs(held - expected).sum() / total),
+                "fit_count_error": float(0.5 * np.abs(carried - expected).sum() / total),
+                "skeletal": {"alpha": alpha.round(4).tolist(), "held": held.tolist(),
+                             "expected": expected.round(2).tolist(), "carried": carried.round(2).tolist()}}
 
     def observe(self, sim):
         f = sim.state.fluid
@@ -121,6 +172,7 @@ class ShapeMatch(Validator):
         if not np.all(sim.state.density[f] > 0):  # before the first force evaluation
             sim.state.density[f] = sim.settings.eos.rest_density
         out.update(self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel))
+        out.update(self.control_diagnostics(sim))
         return out
 
     def evaluate(self, sim, history, companions):
@@ -128,7 +180,11 @@ class ShapeMatch(Validator):
         self.extra = {**(self.extra or {}), "metric_time": t_m}
         at = min(history, key=lambda h: abs(h["t"] - t_m))
         control = self._control(sim)
-        out = {k: at[k] for k in ("iou", "chamfer_over_dx", "inside_fraction")}
+        out = {k: at[k] for k in ("iou", "chamfer_over_dx", "inside_fraction", "density_inside_mean",
+                                  "density_inside_max", "coverage_deficit", "misplaced_fraction",
+                                  "fit_count_error")}
+        out["iou_start"] = history[0]["iou"]
+        self.extra["skeletal"] = at.get("skeletal")
         out["surface_chamfer_over_dx"] = at.get("surface_chamfer_over_dx", math.nan)
         if at.get("parts"):  # targets of one part report none (a gate on it then fails as missing)
             out["part_iou_min"] = min(at["parts"])

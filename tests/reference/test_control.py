@@ -221,7 +221,8 @@ def test_letters_use_even_odd_fill():
 def control_effect(info, keyframes, **params):
     cls = EFFECTS["skeletal_control"]
     full = {k: p.default for k, p in cls.parameters.items()}
-    full.update({"attraction_weight": 1.0, "velocity_weight": 1.0, "max_arc_spacing": 0.05, "keyframes": keyframes})
+    full.update({"method": "skeletal", "attraction_weight": 1.0, "velocity_weight": 1.0, "max_arc_spacing": 0.05,
+                 "keyframes": keyframes})
     full.update(params)
     return cls(full, info)
 
@@ -341,7 +342,8 @@ def test_confinement_pushes_outside_particles_back_and_leaves_inside_ones():
     info.spacing = dx
     sphere = {"type": "sphere", "center": [0.0, 0.0], "radius": R}
     eff = control_effect(info, [{"time": 0.0, "target": sphere}, {"time": 1.0, "target": sphere}],
-                         attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05)
+                         attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05,
+                         method="distance_field")
     a = eff.confinement(x, 0.5)
     assert np.all(a[0] == 0)  # deep inside
     np.testing.assert_allclose(a[1], [-40.0 * 0.3, 0.0], atol=1e-9)  # phi' = 0.3 dx: 0.3 of W_s, inwards
@@ -350,7 +352,8 @@ def test_confinement_pushes_outside_particles_back_and_leaves_inside_ones():
     np.testing.assert_allclose(a[4], 40.0 * -np.array([0.5, 0.5]) / np.hypot(0.5, 0.5), atol=1e-9)
     box = {"type": "box", "lower": [-0.5, -0.5], "upper": [-0.3, -0.3]}
     moving = control_effect(info, [{"time": 0.0, "target": box}, {"time": 1.0, "target": sphere}],
-                            attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05)
+                            attraction_weight=0.0, velocity_weight=0.0, confinement_weight=40.0, contour_spacing=0.05,
+                            method="distance_field")
     assert np.all(moving.confinement(x, 0.5) == 0)  # between two shapes: the skeleton alone moves the fluid
     assert np.any(moving.confinement(x, 1.5) != 0)  # after the last keyframe: held
     off = control_effect(info, [{"time": 0.0, "target": sphere}], attraction_weight=0.0, velocity_weight=0.0,

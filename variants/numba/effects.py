@@ -796,9 +796,10 @@ class SkeletalControlNumba(SkeletalControl):
                                 hc, self._poly6_peak(hc), np.ascontiguousarray(self.scales(st.time), dtype=np.float64),
                                 rows, st.position, st.velocity, st.mass,
                                 ctx.density, float(self.W_a), float(self.W_v), numba.get_num_threads())
+        if self.W_f > 0:
+            result[0][rows] += self.shape_force(st.position[rows], st.time)
         if self.W_s > 0:
-            a = result[0]
-            a[rows] += self.confinement(st.position[rows], st.time)
+            result[0][rows] += self.confinement(st.position[rows], st.time)
         self._force_cache = (ctx, result)
         self.seconds += time.thread_time() - t0
         return result

@@ -1,0 +1,198 @@
+"""A fair search of each control method's free parameters, with equal budgets.
+
+The paper gives no gains, so the published method is a family over its free parameters, and a claim
+about it is a claim about its best member; the same holds for the suite's skeletal method. Each method
+of a figure case is searched the same way, on the coarse tier, with the same number of evaluations:
+
+  1. a landscape: the grid of the method's two strongest parameters (5 x 4 = 20 runs), drawn on the page;
+  2. stages, one parameter at a time from the best point so far (2 values each, 5 stages = 10 runs);
+     a value is kept when it scores better.
+
+A point's score is the smallest gate ratio over the gated case's non-invariant gates at that tier
+(value / min for a minimum, max / value for a maximum): >= 1 passes every gate. Both methods are scored
+against the same gates (the published row's case file gates nothing; its scene's gated case does).
+
+Every evaluation is a sweep point (skelsph.studies.sweep: its key is the resolved case, the variant and
+the code version, so a repeated search reuses its finished runs); ``search.json`` per (case, method)
+records every evaluation, the landscape and the best member.
+
+Repeats: the best member of every method is run again with the fluid jittered by ``JITTER`` spacings and
+seeds 1..``SEEDS`` (``repeats``): the spread the claims' margins must exceed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+CONTROL = "effects.skeletal_control"
+# (case of the skeletal row, case of the published row) per figure case; the distance-field and
+# volume-sampling rows are overrides of the skeletal row's case (skelsph.studies.claims)
+ROWS = {
+    "sphere_keyframe_2d": ("sphere_keyframe_2d", "sphere_keyframe_2d_paper"),
+    "sphere_keyframe_3d": ("sphere_keyframe_3d", "sphere_keyframe_3d_paper"),
+    "letters_path_2d": ("letters_path_2d", "letters_path_2d_paper"),
+    "hand_smoke_3d": ("hand_smoke_3d", "hand_smoke_3d_paper"),
+    "hand_liquid_3d": ("hand_liquid_3d", "hand_liquid_3d_paper"),
+}
+METHODS = ("published", "skeletal")
+JITTER = 0.05  # spacings: the repeats' uniform random displacement of the initial fluid
+SEEDS = 3
+GRID_SHAPE = (5, 4)
+STAGE_VALUES = 2
+
+
+def _viscosity_key(case) -> str:
+    for e in case["effects"]:
+        if e["type"] in ("viscosity_mueller2003", "viscosity_morris1997"):
+            return f"effects.{e['type']}.kinematic_viscosity"
+    raise KeyError("the case declares no viscosity")
+
+
+def space(case, method: str) -> tuple[list[tuple[str, list]], list[tuple[str, list]]]:
+    """(the landscape's two axes, the stages) of ``method`` on ``case`` (a loaded Case): each a list of
+    (override key, values). Multiplicative values are taken about the case's own."""
+    control = case.effect("skeletal_control")
+    eos = case["fluid"]["eos"]
+    stiffness_key = "fluid.eos.stiffness" if "stiffness" in eos else "fluid.eos.sound_speed"
+    stiffness = eos.get("stiffness", eos.get("sound_speed"))
+    contour = control["contour_spacing"]
+    arc = control["max_arc_spacing"]
+    contours = [0.0, contour / 2] if contour > 0 else [arc, arc / 2]
+    nu_key = _viscosity_key(case)
+    nu = next(e for e in case["effects"] if f"effects.{e['type']}.kinematic_viscosity" == nu_key)["kinematic_viscosity"]
+    if method == "published":
+        grid = [(f"{CONTROL}.attraction_weight", [2.5, 5.0, 10.0, 20.0, 40.0]),
+                (f"{CONTROL}.velocity_weight", [7.5, 15.0, 30.0, 60.0])]
+        stages = [(f"{CONTROL}.contour_spacing", contours), (f"{CONTROL}.kappa", [1.5, 3.0]),
+                  (stiffness_key, [0.5 * stiffness, 2.0 * stiffness]), (nu_key, [0.3 * nu, 3.0 * nu]),
+                  ("time.cfl_number", [0.15, 0.4])]
+    elif method == "skeletal":
+        grid = [(f"{CONTROL}.field_weight", [30.0, 100.0, 300.0, 1000.0, 3000.0]),
+                (f"{CONTROL}.field_level", [0.4, 0.5, 0.6, 0.7])]
+        wa, wv = control["attraction_weight"], control["velocity_weight"]
+        stages = [(f"{CONTROL}.contour_spacing", contours), (f"{CONTROL}.attraction_weight", [0.25 * wa, 4.0 * wa]),
+                  (f"{CONTROL}.velocity_weight", [0.25 * wv, 4.0 * wv]), (f"{CONTROL}.kappa", [1.5, 3.0]),
+                  (stiffness_key, [0.5 * stiffness, 2.0 * stiffness])]
+    else:
+        raise KeyError(f"no search space for method {method!r} (known: {', '.join(METHODS)})")
+    assert [len(v) for _, v in grid] == list(GRID_SHAPE) and all(len(v) == STAGE_VALUES for _, v in stages)
+    return grid, stages
+
+
+def gates(name: str, tier: str) -> dict:
+    """{metric: tolerance} of the gated case ``name`` at ``tier`` (invariants left out)."""
+    from skelsph.case import load_case
+
+    tol = load_case(name, tier=tier)["validation"]["tolerances"]
+    return {k: t for k, t in tol.items() if not t.get("invariant")}
+
+
+def score(metrics: dict, tolerances: dict) -> float:
+    """The smallest gate ratio (module doc); a missing or non-finite metric scores 0."""
+    ratios = []
+    for k, t in tolerances.items():
+        v = metrics.get(k)
+        if v is None or not math.isfinite(v):
+            return 0.0
+        if t.get("min") is not None:
+            ratios.append(v / t["min"])
+        if t.get("max") is not None:
+            ratios.append(t["max"] / v if v > 0 else math.inf)
+    return min(ratios) if ratios else 0.0
+
+
+def _run(points_overrides: list[dict], name: str, tier: str, out: Path, jobs: int | None) -> list[dict]:
+    from .executor import executor
+    from .sweep import points, run_sweep
+
+    from .claims import _shape_end
+
+    base = _shape_end(name)  # the runs stop once their shape metrics are taken
+    pts = []
+    for ov in points_overrides:
+        pts += points([name], tier, ["numba+fallback"], {k: [v] for k, v in {**base, **ov}.items()})
+    with executor("local", jobs, fresh_workers=True) as pool:
+        return run_sweep(pts, out / "points_store", pool, threads=1)
+
+
+def _record(r: dict, tolerances: dict) -> dict:
+    m = r.get("metrics") or {}
+    return {"overrides": r["overrides"], "status": r["status"], "score": score(m, tolerances) if m else 0.0,
+            "metrics": {k: m.get(k) for k in ("iou", "part_iou_min", "iou_later", "iou_start", "density_inside_mean",
+                                              "density_inside_max", "coverage_deficit", "misplaced_fraction")
+                        if k in m},
+            "wall_seconds": r.get("wall_seconds"), "commit": r.get("commit"), "error": r.get("error")}
+
+
+def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path = "reports/sweeps/search",
+           jobs: int | None = None) -> dict:
+    """Search ``method`` on ``figure_case`` (module doc); writes and returns out/<case>-<method>/search.json."""
+    from skelsph.case import load_case
+    from skelsph.output import write_json
+
+    skeletal, published = ROWS[figure_case]
+    name = published if method == "published" else skeletal
+    tolerances = gates(skeletal, tier)
+    case = load_case(name, tier=tier)
+    grid, stages = space(case, method)
+    out = Path(out)
+    (ka, va), (kb, vb) = grid
+    landscape = [{ka: a, kb: b} for a in va for b in vb]
+    records = [_record(r, tolerances) for r in _run(landscape, name, tier, out, jobs)]
+    best = max(records, key=lambda r: (r["score"], r["metrics"].get("iou") or 0.0))
+    log = []
+    for key, values in stages:
+        trial = [{**best["overrides"], key: v} for v in values]
+        tried = [_record(r, tolerances) for r in _run(trial, name, tier, out, jobs)]
+        records += tried
+        better = max(tried, key=lambda r: (r["score"], r["metrics"].get("iou") or 0.0))
+        kept = better["score"] > best["score"]
+        log.append({"key": key, "values": values, "scores": [t["score"] for t in tried], "kept": kept})
+        if kept:
+            best = better
+        print(f"search {figure_case} {method}: stage {key}: scores {[round(t['score'], 4) for t in tried]}, "
+              f"best {best['score']:.4f}", file=sys.stderr)
+    result = {"case": figure_case, "method": method, "run_case": name, "tier": tier, "gated_by": skeletal,
+              "tolerances": tolerances, "evaluations": len(records),
+              "landscape": {"axes": [ka, kb], "values": [va, vb],
+                            "score": [[records[i * len(vb) + j]["score"] for j in range(len(vb))] for i in range(len(va))],
+                            "iou": [[records[i * len(vb) + j]["metrics"].get("iou") for j in range(len(vb))]
+                                    for i in range(len(va))]},
+              "stages": log, "best": best, "records": records}
+    write_json(out / f"{figure_case}-{method}" / "search.json", result)
+    return result
+
+
+def repeats(figure_case: str, rows: dict[str, tuple[str, dict]], tier: str = "coarse",
+            out: str | Path = "reports/sweeps/search", jobs: int | None = None) -> dict:
+    """Run each row (label -> (case name, overrides)) with the fluid jittered, seeds 1..SEEDS, and the
+    unjittered run; writes out/<case>-repeats.json with every score and IoU, and each row's range."""
+    from skelsph.output import write_json
+
+    skeletal, _ = ROWS[figure_case]
+    tolerances = gates(skeletal, tier)
+    result = {"case": figure_case, "tier": tier, "jitter": JITTER, "seeds": SEEDS, "rows": {}}
+    for label, (name, overrides) in rows.items():
+        runs = [dict(overrides)] + [{**overrides, "fluid_blocks.0.jitter": JITTER, "case.seed": s}
+                                    for s in range(1, SEEDS + 1)]
+        recs = [_record(r, tolerances) for r in _run(runs, name, tier, Path(out), jobs)]
+        ious = [r["metrics"].get("iou") for r in recs if r["metrics"].get("iou") is not None]
+        result["rows"][label] = {"case": name, "overrides": overrides, "records": recs,
+                                 "iou_range": [min(ious), max(ious)] if ious else None,
+                                 "score_range": [min(r["score"] for r in recs), max(r["score"] for r in recs)]}
+    write_json(Path(out) / f"{figure_case}-repeats.json", result)
+    return result
+
+
+def load(out: str | Path = "reports/sweeps/search") -> dict:
+    """{(case, method): search.json} and {case: repeats.json} of every saved search."""
+    out = Path(out)
+    found = {}
+    for f in sorted(out.glob("*/search.json")):
+        r = json.loads(f.read_text())
+        found[(r["case"], r["method"])] = r
+    reps = {json.loads(f.read_text())["case"]: json.loads(f.read_text()) for f in sorted(out.glob("*-repeats.json"))}
+    return {"searches": found, "repeats": reps}

@@ -162,6 +162,7 @@ def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path 
                             "iou": [[records[i * len(vb) + j]["metrics"].get("iou") for j in range(len(vb))]
                                     for i in range(len(va))]},
               "stages": log, "best": best, "records": records}
+    (out / f"{figure_case}-{method}").mkdir(parents=True, exist_ok=True)
     write_json(out / f"{figure_case}-{method}" / "search.json", result)
     return result
 
@@ -183,6 +184,7 @@ def repeats(figure_case: str, rows: dict[str, tuple[str, dict]], tier: str = "co
         result["rows"][label] = {"case": name, "overrides": overrides, "records": recs,
                                  "iou_range": [min(ious), max(ious)] if ious else None,
                                  "score_range": [min(r["score"] for r in recs), max(r["score"] for r in recs)]}
+    Path(out).mkdir(parents=True, exist_ok=True)
     write_json(Path(out) / f"{figure_case}-repeats.json", result)
     return result
 

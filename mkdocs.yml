@@ -13,3 +13,4 @@ nav:
       - Track a regression: tutorials/regressions.md
 exclude_docs: |
   gen_reference.py
+  make_front_figure.py

@@ -298,12 +298,14 @@ def cmd_search(args) -> int:
     """The fair search of each control method (skelsph.studies.search), then the repeats of the best members."""
     from skelsph.studies import search as S
 
+    from skelsph.studies.claims import method_rows
+
     cases = args.cases or list(S.ROWS)
     for name in cases:
         if name not in S.ROWS:
             raise CaseError("search", "case", name, f"not a figure case (known: {', '.join(S.ROWS)})")
     for name in cases:
-        for method in args.methods.split(","):
+        for method in (args.methods.split(",") if args.methods else []):
             if method not in S.METHODS:
                 raise CaseError("search", "--methods", method, f"expected {', '.join(S.METHODS)}")
             r = S.search(name, method, tier=args.tier, out=args.out, jobs=args.jobs)
@@ -311,9 +313,9 @@ def cmd_search(args) -> int:
             print(f"{name:20s} {method:10s} {r['evaluations']:3d} evaluations  best score {b['score']:.4f}  "
                   f"IoU {b['metrics'].get('iou')}  {b['overrides']}")
         if args.repeats:
-            from skelsph.studies.claims import method_rows
-
-            S.repeats(name, method_rows(name, args.out), tier=args.tier, out=args.out, jobs=args.jobs)
+            S.repeats(name, method_rows(name, args.tier), tier=args.tier, out=args.out, jobs=args.jobs)
+        if args.confirm:
+            S.confirm(name, method_rows(name, args.confirm), tier=args.confirm, out=args.out, jobs=args.jobs)
     return 0
 
 
@@ -420,11 +422,13 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("search", help="the fair search of the control methods' free parameters (equal budgets)")
     p.add_argument("cases", nargs="*", help="figure cases (default: all five)")
-    p.add_argument("--methods", default="published,skeletal", help="comma-separated: published,skeletal")
+    p.add_argument("--methods", default="published,skeletal",
+                   help="comma-separated: published,skeletal (empty: no search, only --repeats / --confirm)")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--out", default="reports/sweeps/search")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.add_argument("--repeats", action="store_true", help="then run every method's best member with jittered seeds")
+    p.add_argument("--confirm", metavar="TIER", help="then run every method's best member once at TIER (e.g. fine)")
     p.set_defaults(func=cmd_search)
 
     p = sub.add_parser("cases", help="list the cases")

@@ -22,3 +22,16 @@ def test_every_equations_reference_resolves():
                 if row not in rows:
                     missing.append((path.name, row))
     assert not missing, missing
+
+
+def test_the_readme_is_a_front_page_not_a_log():
+    """At most 10,000 characters; its first two commands set up and run the main job, then the tests; no
+    dates, UTC times or commit hashes (measured figures live in the generated pages)."""
+    text = (ROOT / "README.md").read_text()
+    assert len(text) <= 10_000, len(text)
+    commands = re.findall(r"^(make \w+)", text, flags=re.M)
+    assert commands[:2] == ["make report", "make test"], commands
+    assert not re.search(r"\b20\d\d-[01]\d-[0-3]\d\b", text), "a date"
+    assert not re.search(r"\b\d{1,2}:\d{2}( UTC)?\b", text), "a time of day"
+    hashes = [w for w in re.findall(r"\b[0-9a-f]{7,40}\b", text) if re.search(r"\d", w) and re.search(r"[a-f]", w)]
+    assert not hashes, hashes

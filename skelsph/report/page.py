@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-from skelsph.studies.claims import claims_table, side_by_side
+from skelsph.studies.claims import METHOD_LABELS, claims_table, side_by_side
 from skelsph.studies.executor import run_calls
 from skelsph.studies.throughput import measure_throughput
 from variants import variant_specs
@@ -389,7 +389,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
     runs = _load_runs(runs_dir)
     results = [m for _, m, _ in runs]
     t0 = time.perf_counter()
-    figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": []}
+    figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": [], "search": [], "root_cause": []}
     captions = {"hydrostatic_pressure": "Hydrostatic pressure against the exact column of the case's equation of state "
                                         "(within rho0 g H (g H / 2 c^2) of rho0 g (H - y)), 2D and 3D.",
                 "dam_break": "Dam-break surge front (raw and with the fitted time shift) and residual height against "
@@ -404,6 +404,13 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
         figs["validation" if f.stem != "control_shapes" else "control"].append((f, captions.get(f.stem, f.stem)))
     control = control_section(runs, out)
     figs["control"] += control["figures"]
+    from skelsph.report.method_figures import landscape_figures, root_cause_figure, search_rows
+    from skelsph.studies.search import ROWS
+    from skelsph.studies.search import load as load_search
+
+    searched = load_search()["searches"]
+    figs["search"] = landscape_figures(searched, out)
+    figs["root_cause"] = root_cause_figure(runs_dir, out, ROWS)
     renders_ok = render_available()
     videos = []
     for path, caption in control_renders(runs_dir, out, movies=movies):
@@ -460,7 +467,8 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "videos": [(_rel(p, out), c) for p, c in videos], "agreement": control["agreement"], "cheapest": cheapest,
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
-           "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "claims": claims_table(runs_dir, runs_dir / "claims"),
+           "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "method_labels": METHOD_LABELS,
+           "search": search_rows(searched), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],

@@ -268,22 +268,29 @@ def keyframe_times(case: dict) -> list[float]:
 HAND_VIEW = (0.35, -1.6, 0.55)  # the hand lies in the x-z plane: look at its palm, slightly from above
 DEFAULT_VIEW = (1.0, -1.6, 0.9)
 # (case name, figure stem, caption, times as fractions of the end time or "keyframes", liquid surface, view)
-PAPER_FIGURES = [
-    ("hand_smoke_3d", "paper_fig2_hand_smoke", "Fig. 2: keyframed smoke forming a hand", "keyframes", False, HAND_VIEW),
-    ("hand_liquid_3d", "paper_fig3a_hand_liquid", "Fig. 3a: viscous liquid hand (keyframed)", "keyframes", True, HAND_VIEW),
-    ("hand_liquid_3d", "paper_fig3b_hand_floor", "Fig. 3b: the liquid hand released onto the floor", "release", True, (1.0, -1.6, 0.9)),
-    ("letters_path_2d", "paper_fig4_letters", "Fig. 4: path-specified smoke writing the letters SPH",
-     [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
+PAPER_FIGURES = [  # each figure names the control method that produced it (skelsph.studies.claims)
+    ("hand_smoke_3d", "paper_fig2_hand_smoke", "Fig. 2: keyframed smoke forming a hand, by the skeletal method",
+     "keyframes", False, HAND_VIEW),
+    ("hand_liquid_3d", "paper_fig3a_hand_liquid", "Fig. 3a: viscous liquid hand (keyframed), by the skeletal method",
+     "keyframes", True, HAND_VIEW),
+    ("hand_liquid_3d", "paper_fig3b_hand_floor", "Fig. 3b: the liquid hand released onto the floor, by the skeletal method",
+     "release", True, (1.0, -1.6, 0.9)),
+    ("letters_path_2d", "paper_fig4_letters", "Fig. 4: smoke forming the letters SPH along scripted paths, by the "
+     "skeletal method", [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
     ("hand_smoke_3d_paper", "paper_fig2_hand_smoke_published", "Fig. 2 by the method as published (hand_smoke_3d_paper)",
      "keyframes", False, HAND_VIEW),
     ("hand_liquid_3d_paper", "paper_fig3a_hand_liquid_published",
      "Fig. 3a by the method as published (hand_liquid_3d_paper)", "keyframes", True, HAND_VIEW),
     ("letters_path_2d_paper", "paper_fig4_letters_published", "Fig. 4 by the method as published (letters_path_2d_paper)",
      [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
-    ("sphere_keyframe_2d", "sphere_keyframe_2d_strip", "sphere keyframe (2D): a block driven into a disk",
-     [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
-    ("sphere_keyframe_3d", "sphere_keyframe_3d_strip", "sphere keyframe (3D): a cube driven into a sphere",
-     [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
+    ("claims/df-hand_smoke_3d", "paper_fig2_hand_smoke_distance_field", "Fig. 2 by distance-field feedback (the target's "
+     "signed distance every step: an upper bound, not skeletal control)", "keyframes", False, HAND_VIEW),
+    ("claims/df-letters_path_2d", "paper_fig4_letters_distance_field", "Fig. 4 by distance-field feedback (an upper "
+     "bound, not skeletal control)", [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
+    ("sphere_keyframe_2d", "sphere_keyframe_2d_strip", "sphere keyframe (2D): a block driven into a disk, by the "
+     "skeletal method", [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
+    ("sphere_keyframe_3d", "sphere_keyframe_3d_strip", "sphere keyframe (3D): a cube driven into a sphere, by the "
+     "skeletal method", [0.0, 0.25, 0.5, 0.75, 1.0], False, DEFAULT_VIEW),
 ]
 
 
@@ -306,7 +313,7 @@ def control_renders(runs_dir: Path, out: Path, movies: bool = True, jobs: int | 
     runs = find_runs(runs_dir)
     tasks = []  # (kind, args, caption, liquid surface)
     for name, stem, caption, when, surface, view in PAPER_FIGURES:
-        run = runs.get(name)
+        run = runs.get(name) or (runs_dir / name if "/" in name and (runs_dir / name / "metrics.json").exists() else None)
         if run is None or not series(run):
             continue
         case = _case(run)
@@ -320,7 +327,7 @@ def control_renders(runs_dir: Path, out: Path, movies: bool = True, jobs: int | 
         else:
             times = [w * end for w in when]
         tasks.append(("strip", (run, times, out / f"{stem}.png", caption, surface, view), caption, surface))
-        if movies and when != "release" and not name.endswith("_paper"):
+        if movies and when != "release" and not name.endswith("_paper") and "/" not in name:
             tasks.append(("movie", (run, out / f"{stem}.mp4", name, surface, view), caption + " (movie)", surface))
     order = sorted(range(len(tasks)), key=lambda k: (tasks[k][0] != "movie", not tasks[k][3]))  # movies, surfaces first
     workers = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))

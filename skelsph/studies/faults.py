@@ -52,8 +52,8 @@ FAULTS = (
     Fault("surface_tension_halved", "the surface tension coefficient halved in the force (a factor-2 slip; the "
           "Rayleigh period takes sigma from [validation])", "droplet_oscillation_2d",
           {"effects.surface_tension_mueller2003.surface_tension": 1.645}, ("period_rel_error",)),
-    Fault("no_confinement", "the control's confinement left out (W_s = 0): the skeleton's forces alone",
-          "sphere_keyframe_2d", {"effects.skeletal_control.confinement_weight": 0.0}, ("iou", "inside_fraction")),
+    Fault("no_shape_force", "the skeletal row's RBF shape force left out (W_f = 0): attraction and velocity alone",
+          "sphere_keyframe_2d", {"effects.skeletal_control.field_weight": 0.0}, ("iou", "inside_fraction")),
 )
 
 BLIND_SPOTS = (  # run and reported like the others; expected to pass their gates (findings)
@@ -64,8 +64,8 @@ BLIND_SPOTS = (  # run and reported like the others; expected to pass their gate
           "and the free-slip floor slowed the front by another 6 %. hydrostatic_column_2d's own g catches a wrong g"),
     Fault("no_control_attraction", "the control's attraction force left out (W_a = 0)", "sphere_keyframe_2d",
           {"effects.skeletal_control.attraction_weight": 0.0},
-          why_not="with the confinement holding the disk, the velocity force carries the block and the "
-          "attraction adds nothing the gates see (IoU 0.958 without it, 0.968 with it)"),
+          why_not="with the RBF shape force holding the disk, the velocity force carries the block and the "
+          "attraction adds little the gates see (IoU 0.934 without it, 0.937 with it)"),
     Fault("eos_10pc_stiff_hydrostatic", "equation of state 10 % too stiff (hydrostatic column)",
           "hydrostatic_column_2d", {"fluid.eos.stiffness": 539.55},
           why_not="at rest p = rho0 g (H - y) whatever the stiffness: it only sets how much the column "

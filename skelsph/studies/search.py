@@ -17,7 +17,8 @@ the code version, so a repeated search reuses its finished runs); ``search.json`
 records every evaluation, the landscape and the best member.
 
 Repeats: the best member of every method is run again with the fluid jittered by ``JITTER`` spacings and
-seeds 1..``SEEDS`` (``repeats``): the spread the claims' margins must exceed.
+seeds 1..``SEEDS`` (``repeats``): the spread the claims' margins must exceed. ``confirm`` runs every
+method's best member once at the fine tier, with the same parameters.
 """
 
 from __future__ import annotations
@@ -189,6 +190,23 @@ def repeats(figure_case: str, rows: dict[str, tuple[str, dict]], tier: str = "co
     return result
 
 
+def confirm(figure_case: str, rows: dict[str, tuple[str, dict]], tier: str = "fine",
+            out: str | Path = "reports/sweeps/search", jobs: int | None = None) -> dict:
+    """Run each row (label -> (case name, overrides)) once at ``tier`` with the parameters the coarse search
+    chose (one parameter set per case across tiers); writes out/<case>-<tier>.json."""
+    from skelsph.output import write_json
+
+    skeletal, _ = ROWS[figure_case]
+    tolerances = gates(skeletal, tier)
+    result = {"case": figure_case, "tier": tier, "rows": {}}
+    for label, (name, overrides) in rows.items():
+        rec = _record(_run([dict(overrides)], name, tier, Path(out), jobs)[0], tolerances)
+        result["rows"][label] = {"case": name, "overrides": overrides, **rec}
+    Path(out).mkdir(parents=True, exist_ok=True)
+    write_json(Path(out) / f"{figure_case}-{tier}.json", result)
+    return result
+
+
 def load(out: str | Path = "reports/sweeps/search") -> dict:
     """{(case, method): search.json} and {case: repeats.json} of every saved search."""
     out = Path(out)
@@ -197,4 +215,5 @@ def load(out: str | Path = "reports/sweeps/search") -> dict:
         r = json.loads(f.read_text())
         found[(r["case"], r["method"])] = r
     reps = {json.loads(f.read_text())["case"]: json.loads(f.read_text()) for f in sorted(out.glob("*-repeats.json"))}
-    return {"searches": found, "repeats": reps}
+    fine = {json.loads(f.read_text())["case"]: json.loads(f.read_text()) for f in sorted(out.glob("*-fine.json"))}
+    return {"searches": found, "repeats": reps, "fine": fine}

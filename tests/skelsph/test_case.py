@@ -185,26 +185,40 @@ def test_validate_takes_a_variant(tmp_path):
 
 
 @pytest.mark.slow(seconds=25)  # the hand's skeleton and fit
-def test_fluid_from_the_fitted_counts_places_their_sum():
+def test_fluid_from_the_fitted_counts_places_their_sum(tmp_path):
     """count = "fit": the fluid is sum_i n_i lattice cells (n_i = W_i (sqrt(pi) h_i)^d / m), where the
     fitted density is highest; the threshold form places another number. With the mass-conserving fit
     (letters_path_2d) the sum is the target's lattice count V / dx^d (within 3 %, the issue's bound; exact
     to the solver's tolerance), the paper's free fit places 3-15 % more."""
+    import re
+
     import numpy as np
 
     from skelsph.build import build
+    from skelsph.data import CASES_DIR
 
-    case = load_case("letters_path_2d")
-    assert case["fluid_from_control"]["count"] == "fit"
+    # the letters' scene with its fluid from the fit at the paths' start instead of the source block, the
+    # letters starting apart (0.2 m between their paths' first offsets) and no contours (a cheaper fit)
+    text = (CASES_DIR / "letters_path_2d.toml").read_text()
+    text = re.sub(r"\[\[fluid_blocks\]\][^\n]*\nlower = [^\n]*\nupper = [^\n]*\n", '[fluid_from_control]\ncount = "fit"\n', text)
+    text = re.sub(r"^contour_spacing = .*$", "contour_spacing = 0.0", text, flags=re.M)
+    for now, apart in (("[0.067, -0.299]", "[0.0, -0.3]"), ("[0.009, -0.309]", "[-0.2, -0.3]"),
+                       ("[-0.063, -0.301]", "[0.2, -0.3]")):
+        assert now in text
+        text = text.replace(f"offsets = [{now}", f"offsets = [{apart}")
+    path = tmp_path / "letters_path_2d.toml"
+    path.write_text(text)
+    case = load_case(path)
+    assert case["fluid_from_control"]["count"] == "fit" and not case["fluid_blocks"]
     fit = build(case)
     control = next(e for e in fit.effects if e.name == "skeletal_control")
     m = case["fluid"]["rest_density"] * case["sph"]["spacing"] ** 2
     assert int(fit.state.fluid.sum()) == int(round(control.initial_fit().particle_counts(m).sum()))
     cells = int(control.skeletons[-1].grid.mask.sum())
     assert abs(fit.state.fluid.sum() / cells - 1.0) <= 0.03
-    free = build(load_case("letters_path_2d", overrides={"effects.skeletal_control.fit_mass": "free"}))
+    free = build(load_case(path, overrides={"effects.skeletal_control.fit_mass": "free"}))
     assert 1.03 < free.state.fluid.sum() / cells < 1.15  # the free fit's Gaussian tails carry extra mass
-    threshold = build(load_case("letters_path_2d", overrides={"fluid_from_control.count": "threshold"}))
+    threshold = build(load_case(path, overrides={"fluid_from_control.count": "threshold"}))
     assert threshold.state.fluid.sum() != fit.state.fluid.sum()
     rho = control.initial_density(fit.state.position[fit.state.fluid])
     assert np.all(rho >= 0.3 * case["fluid"]["rest_density"])  # the cells of highest density, not a scatter

@@ -90,7 +90,8 @@ def test_dam_break_3d_front_speed(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sphere_keyframe_2d", "sphere_keyframe_3d"])
 def test_sphere_keyframe(tmp_path, name):
-    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "mass_change"])
+    r = run_and_check(name, tmp_path, ["iou", "chamfer_over_dx", "inside_fraction", "density_inside_mean",
+                                       "density_inside_max", "mass_change"])
     m = r["metrics"]
     assert m["iou"]["tolerance"]["min"] == 0.92
     assert m["chamfer_over_dx"]["tolerance"]["max"] == 1.0 and m["control_share"]["tolerance"] is None
@@ -101,12 +102,13 @@ def test_sphere_keyframe(tmp_path, name):
 @pytest.mark.slow(seconds=80)
 @pytest.mark.parametrize("name", ["hand_smoke_3d", "hand_liquid_3d", "letters_path_2d"])
 def test_paper_figure_cases(tmp_path, name):
-    """The gated shapes of each paper-figure case. The liquid hand stops one frame after its gated keyframe
+    """The gated shapes of each paper-figure case by the skeletal method. The liquid hand stops one frame after its gated keyframe
     (0.8 s, the release): its fall onto the floor (0.8-1.1 s, a third of its steps) has no shape gate,
     and its wall_crossings gate is held by boundary.collision (tests/reference/test_constraints.py and the
     report's whole run)."""
     gated = {"hand_smoke_3d": ["iou", "iou_later", "part_iou_min"], "hand_liquid_3d": ["iou", "part_iou_min"],
-             "letters_path_2d": ["iou", "iou_later", "part_iou_min"]}[name]
+             "letters_path_2d": ["iou", "iou_later", "part_iou_min", "iou_start"]}[name]
+    gated += ["density_inside_mean", "density_inside_max"]  # a shape held by compression cannot pass
     overrides = {"time.end": 0.84} if name == "hand_liquid_3d" else None
     run_and_check(name, tmp_path, gated + ["mass_change"], frames=True, overrides=overrides)
     frames = sorted((tmp_path / name / "frames").glob("frame_*.vtp"))  # headless run writes its frames

@@ -152,7 +152,7 @@ def test_part_iou_sees_a_missing_finger_or_letter_that_the_global_iou_forgives(n
     kernel = make_kernel(case["sph"]["density_kernel"], case["sph"]["support_factor"] * dx, dim)
     full = validator.shape_metrics(_lattice_state(pts, dx, 1.0), dx, kernel)
     gate = case["validation"]["tolerances"]["part_iou_min"]["min"]
-    assert full["iou"] >= 0.9 and min(full["parts"]) >= 0.85 > gate
+    assert full["iou"] >= 0.9 and min(full["parts"]) >= 0.75 >= gate  # the lattice: the best a run can hold
     if name == "hand_smoke_3d":
         a, b, r = target.fingers()[-1]  # the thumb
         keep = capsule_distance(pts, a, b, r) > 0.0
@@ -162,6 +162,59 @@ def test_part_iou_sees_a_missing_finger_or_letter_that_the_global_iou_forgives(n
     cut = validator.shape_metrics(_lattice_state(pts[keep], dx, 1.0), dx, kernel)
     assert min(cut["parts"]) < gate
     assert cut["iou"] > 0.6  # a global IoU that still looks acceptable
+
+
+def test_finger_regions_are_disjoint_and_a_full_palm_fills_no_finger():
+    """Each voxel within dx of the hand belongs to at most one finger's region (its nearest capsule), the
+    palm to none: fluid that fills only the palm scores no finger, and every finger of a full hand ~1."""
+    from reference.control.targets import capsule_distance
+    from reference.control.voxels import voxelise_inside
+    from reference.smoothing_kernels import make_kernel
+    from skelsph.build import lattice
+    from skelsph.run import make_validator
+
+    case = load_case("hand_smoke_3d", tier="coarse")
+    dx = case["sph"]["spacing"]
+    validator = make_validator(case)
+    target = validator._target(None)
+    lo, hi = target.bounds()
+    grid = voxelise_inside(target.inside, lo - 2 * dx, hi + 2 * dx, dx / 2, 3)
+    regions = validator._part_regions(target, grid, dx)
+    assert len(regions) == 5 and int(np.sum(regions, axis=0).max()) == 1  # disjoint
+    pts = lattice(lo - dx, hi + dx, dx)
+    pts = pts[target.inside(pts)]
+    palm = np.min([capsule_distance(pts, a, b, r) for a, b, r in target.segments[:2]], axis=0) <= 0
+    beyond = np.min([capsule_distance(pts, a, b, r) for a, b, r in target.fingers()], axis=0) < \
+        np.min([capsule_distance(pts, a, b, r) for a, b, r in target.segments[:2]], axis=0)
+    kernel = make_kernel(case["sph"]["density_kernel"], case["sph"]["support_factor"] * dx, 3)
+    full = validator.shape_metrics(_lattice_state(pts, dx, 1.0), dx, kernel)
+    only_palm = validator.shape_metrics(_lattice_state(pts[palm & ~beyond], dx, 1.0), dx, kernel)
+    assert min(full["parts"]) >= 0.75 and max(only_palm["parts"]) < 0.3
+
+
+def test_a_shape_held_by_compression_fails_the_density_gate():
+    """The colour weight V = m / rho fills a voxel with compressed fluid as with fluid at rest: the target's
+    lattice at 1.6 rho0 keeps most of its IoU, and density_inside_mean sees it (gate 1 / the IoU gate)."""
+    from reference.smoothing_kernels import make_kernel
+    from skelsph.build import lattice
+    from skelsph.run import make_validator
+
+    case = load_case("sphere_keyframe_2d", tier="coarse")
+    dx = case["sph"]["spacing"]
+    validator = make_validator(case)
+    target = validator._target(None)
+    lo, hi = target.bounds()
+    pts = lattice(lo - dx, hi + dx, dx)
+    pts = pts[target.inside(pts)]
+    kernel = make_kernel(case["sph"]["density_kernel"], case["sph"]["support_factor"] * dx, 2)
+    rho0 = case["fluid"]["rest_density"]
+    gate = case["validation"]["tolerances"]["density_inside_mean"]["max"]
+    rest = validator.shape_metrics(_lattice_state(pts, dx, rho0), dx, kernel)
+    squeezed = _lattice_state(pts, dx, rho0)
+    squeezed.density[:] = 1.6 * rho0
+    packed = validator.shape_metrics(squeezed, dx, kernel)
+    assert rest["density_inside_mean"] == pytest.approx(1.0) and rest["density_inside_mean"] <= gate
+    assert packed["iou"] > rest["iou"] - 0.1 and packed["density_inside_mean"] > gate  # 1/1.6 of the volume, -0.07 IoU
 
 
 def test_every_metric_of_every_validator_has_a_unit_and_a_meaning():

@@ -5,7 +5,9 @@ about it is a claim about its best member; the same holds for the suite's skelet
 of a figure case is searched the same way, on the coarse tier, with the same number of evaluations:
 
   1. a landscape: the grid of the method's two strongest parameters (5 x 4 = 20 runs), drawn on the page;
-  2. stages, one parameter at a time from the best point so far (2 values each, 5 stages = 10 runs);
+  2. the edges: each of the two one step beyond the grid on the side of the best point (2 runs), so a
+     landscape still rising at its edge is followed;
+  3. stages, one parameter at a time from the best point so far (2 values each, 5 stages = 10 runs);
      a value is kept when it scores better.
 
 A point's score is the smallest gate ratio over the gated case's non-invariant gates at that tier
@@ -13,8 +15,9 @@ A point's score is the smallest gate ratio over the gated case's non-invariant g
 against the same gates (the published row's case file gates nothing; its scene's gated case does).
 
 Every evaluation is a sweep point (skelsph.studies.sweep: its key is the resolved case, the variant and
-the code version, so a repeated search reuses its finished runs); ``search.json`` per (case, method)
-records every evaluation, the landscape and the best member.
+the code version); a repeated search reuses every finished run of the same resolved case whose commit
+ran the same physics code (``physics_version``: the git trees of PHYSICS_PATHS). ``search.json`` per
+(case, method) records every evaluation (each with its commit), the landscape and the best member.
 
 Repeats: the best member of every method is run again with the fluid jittered by ``JITTER`` spacings and
 seeds 1..``SEEDS`` (``repeats``): the spread the claims' margins must exceed. ``confirm`` runs every
@@ -105,18 +108,66 @@ def score(metrics: dict, tolerances: dict) -> float:
     return min(ratios) if ratios else 0.0
 
 
+# the code a run's result depends on: a finished run is reused by a later commit whose copy of these paths
+# is identical (the page, the studies and the command line may change around it)
+PHYSICS_PATHS = ("reference", "variants", "skelsph/validators", "skelsph/run", "skelsph/build.py", "skelsph/case.py",
+                 "skelsph/output.py", "skelsph/guard.py", "skelsph/data.py", "skelsph/analytic.py", "skelsph/eulerian.py",
+                 "skelsph/skeleton_cache.py")
+
+
+def physics_version(commit: str | None = None) -> str | None:
+    """The git tree ids of PHYSICS_PATHS at ``commit`` (default: the working tree, None when those paths
+    differ from HEAD or there is no clone), joined: equal strings mean byte-identical physics code."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        if commit is None:
+            if subprocess.run(["git", "diff", "--quiet", "HEAD", "--", *PHYSICS_PATHS], cwd=root, timeout=10).returncode:
+                return None
+            commit = "HEAD"
+        out = subprocess.run(["git", "rev-parse", *(f"{commit}:{p}" for p in PHYSICS_PATHS)], cwd=root,
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return " ".join(out.stdout.split()) if out.returncode == 0 else None
+
+
+def _reusable(store: Path, current: str | None) -> dict[tuple[str, str], dict]:
+    """{(case hash, variant): result} of the finished runs in ``store`` whose commit ran the same physics."""
+    if current is None or not (store / "points").exists():
+        return {}
+    found, versions = {}, {}
+    for f in sorted((store / "points").glob("*/result.json")):
+        r = json.loads(f.read_text())
+        commit = (r.get("commit") or "").split("+")[0]
+        if r.get("status") != "ok" or "+" in (r.get("commit") or "") or not commit:
+            continue
+        if commit not in versions:
+            versions[commit] = physics_version(commit)
+        if versions[commit] == current:
+            found[(r["case_hash"], r["variant"])] = r
+    return found
+
+
 def _run(points_overrides: list[dict], name: str, tier: str, out: Path, jobs: int | None) -> list[dict]:
+    from .claims import _shape_end
     from .executor import executor
     from .sweep import points, run_sweep
-
-    from .claims import _shape_end
 
     base = _shape_end(name)  # the runs stop once their shape metrics are taken
     pts = []
     for ov in points_overrides:
         pts += points([name], tier, ["numba+fallback"], {k: [v] for k, v in {**base, **ov}.items()})
-    with executor("local", jobs, fresh_workers=True) as pool:
-        return run_sweep(pts, out / "points_store", pool, threads=1)
+    reuse = _reusable(out / "points_store", physics_version())
+    done = {p["key"]: {**reuse[(p["case_hash"], p["variant"])], "overrides": p["overrides"], "cached": True}
+            for p in pts if (p["case_hash"], p["variant"]) in reuse}
+    todo = [p for p in pts if p["key"] not in done]
+    if todo:
+        with executor("local", jobs, fresh_workers=True) as pool:
+            ran = run_sweep(todo, out / "points_store", pool, threads=1)
+        done.update({p["key"]: r for p, r in zip(todo, ran)})
+    return [done[p["key"]] for p in pts]
 
 
 def _record(r: dict, tolerances: dict) -> dict:
@@ -145,7 +196,11 @@ def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path 
     records = [_record(r, tolerances) for r in _run(landscape, name, tier, out, jobs)]
     best = max(records, key=lambda r: (r["score"], r["metrics"].get("iou") or 0.0))
     log = []
-    for key, values in stages:
+    # the edges: each axis one step beyond the grid on the side of its best point (x 2 or / 2), so a
+    # landscape still rising at its edge is followed (2 runs, every method alike)
+    at = best["overrides"]
+    edges = [(k, [v[-1] * 2.0 if v.index(at[k]) >= len(v) / 2 else v[0] / 2.0]) for k, v in grid]
+    for key, values in edges + stages:
         trial = [{**best["overrides"], key: v} for v in values]
         tried = [_record(r, tolerances) for r in _run(trial, name, tier, out, jobs)]
         records += tried

@@ -25,11 +25,12 @@ def search_rows(searches: dict) -> list[dict]:
     """Rows of the page's search table, one per (case, method)."""
     rows = []
     for (case, method), s in sorted(searches.items()):
-        best = {_short(k): v for k, v in s["best"]["overrides"].items() if k != "time.end"}
+        start = s.get("start") or {}
+        best = {_short(k): v for k, v in s["best"]["overrides"].items() if k != "time.end" and start.get(k) != v}
         commits = sorted({(r.get("commit") or "")[:12] for r in s["records"]})
         rows.append({"case": case, "method": method, "evaluations": s["evaluations"], "best": s["best"],
                      "best_text": ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
-                                            for k, v in best.items()) or "the case file's values",
+                                            for k, v in best.items()) or "the search's start",
                      "commit": ", ".join(commits)})
     return rows
 

@@ -48,38 +48,56 @@ GRID_SHAPE = (5, 4)
 STAGE_VALUES = 2
 
 
-def _viscosity_key(case) -> str:
-    for e in case["effects"]:
-        if e["type"] in ("viscosity_mueller2003", "viscosity_morris1997"):
-            return f"effects.{e['type']}.kinematic_viscosity"
-    raise KeyError("the case declares no viscosity")
+# Where every search starts: the values of the searched keys in the case files before any search (the
+# gains the cases had, the skeleton's spacings, kappa and the step at their defaults), so a search is
+# the same whatever its best member has since written into the case file.
+_NU = {"sphere_keyframe_2d": 1e-3, "letters_path_2d": 1e-4, "hand_smoke_3d": 1e-4, "hand_liquid_3d": 2e-3}
+_STIFFNESS = {"sphere_keyframe_2d": 16.0, "sphere_keyframe_3d": 16.0, "letters_path_2d": 4.0, "hand_smoke_3d": 4.0,
+              "hand_liquid_3d": 100.0}
+_CONTOURS = {"sphere_keyframe_2d": 0.03, "sphere_keyframe_3d": 0.03, "letters_path_2d": 0.0, "hand_smoke_3d": 0.0,
+             "hand_liquid_3d": 0.025}
+_PUBLISHED_GAINS = {"sphere_keyframe_2d": (10.0, 20.0), "sphere_keyframe_3d": (20.0, 30.0), "letters_path_2d": (20.0, 30.0),
+                    "hand_smoke_3d": (20.0, 30.0), "hand_liquid_3d": (20.0, 30.0)}
 
 
-def space(case, method: str) -> tuple[list[tuple[str, list]], list[tuple[str, list]]]:
-    """(the landscape's two axes, the stages) of ``method`` on ``case`` (a loaded Case): each a list of
-    (override key, values). Multiplicative values are taken about the case's own."""
+def start(figure_case: str, method: str) -> dict:
+    """The overrides every point of ``method``'s search on ``figure_case`` starts from (see above)."""
+    skeletal_nu = {"sphere_keyframe_3d": 0.03}
+    nu_key = ("effects.viscosity_mueller2003.kinematic_viscosity" if method == "published"
+              else "effects.viscosity_morris1997.kinematic_viscosity")
+    nu = _NU.get(figure_case, 1e-3) if method == "published" else skeletal_nu.get(figure_case, _NU.get(figure_case))
+    wa, wv = _PUBLISHED_GAINS[figure_case] if method == "published" else (10.0, 30.0)
+    out = {f"{CONTROL}.attraction_weight": wa, f"{CONTROL}.velocity_weight": wv,
+           f"{CONTROL}.contour_spacing": _CONTOURS[figure_case], f"{CONTROL}.kappa": 2.0,
+           "fluid.eos.stiffness": _STIFFNESS[figure_case], nu_key: nu, "time.cfl_number": 0.25}
+    if method == "skeletal":
+        out.update({f"{CONTROL}.field_weight": 100.0, f"{CONTROL}.field_level": 0.5})
+    return out
+
+
+def space(figure_case: str, method: str, case) -> tuple[list[tuple[str, list]], list[tuple[str, list]]]:
+    """(the landscape's two axes, the stages) of ``method`` on ``figure_case`` (``case``: its loaded case
+    file): each a list of (override key, values). Multiplicative values are taken about the start."""
+    s0 = start(figure_case, method)
     control = case.effect("skeletal_control")
-    eos = case["fluid"]["eos"]
-    stiffness_key = "fluid.eos.stiffness" if "stiffness" in eos else "fluid.eos.sound_speed"
-    stiffness = eos.get("stiffness", eos.get("sound_speed"))
-    contour = control["contour_spacing"]
-    arc = control["max_arc_spacing"]
+    contour, arc = s0[f"{CONTROL}.contour_spacing"], control["max_arc_spacing"]
     contours = [0.0, contour / 2] if contour > 0 else [arc, arc / 2]
-    nu_key = _viscosity_key(case)
-    nu = next(e for e in case["effects"] if f"effects.{e['type']}.kinematic_viscosity" == nu_key)["kinematic_viscosity"]
+    stiffness = s0["fluid.eos.stiffness"]
+    nu_key = next(k for k in s0 if k.endswith("kinematic_viscosity"))
+    nu = s0[nu_key]
     if method == "published":
         grid = [(f"{CONTROL}.attraction_weight", [2.5, 5.0, 10.0, 20.0, 40.0]),
                 (f"{CONTROL}.velocity_weight", [7.5, 15.0, 30.0, 60.0])]
         stages = [(f"{CONTROL}.contour_spacing", contours), (f"{CONTROL}.kappa", [1.5, 3.0]),
-                  (stiffness_key, [0.5 * stiffness, 2.0 * stiffness]), (nu_key, [0.3 * nu, 3.0 * nu]),
+                  ("fluid.eos.stiffness", [0.5 * stiffness, 2.0 * stiffness]), (nu_key, [0.3 * nu, 3.0 * nu]),
                   ("time.cfl_number", [0.15, 0.4])]
     elif method == "skeletal":
         grid = [(f"{CONTROL}.field_weight", [30.0, 100.0, 300.0, 1000.0, 3000.0]),
                 (f"{CONTROL}.field_level", [0.4, 0.5, 0.6, 0.7])]
-        wa, wv = control["attraction_weight"], control["velocity_weight"]
+        wa, wv = s0[f"{CONTROL}.attraction_weight"], s0[f"{CONTROL}.velocity_weight"]
         stages = [(f"{CONTROL}.contour_spacing", contours), (f"{CONTROL}.attraction_weight", [0.25 * wa, 4.0 * wa]),
                   (f"{CONTROL}.velocity_weight", [0.25 * wv, 4.0 * wv]), (f"{CONTROL}.kappa", [1.5, 3.0]),
-                  (stiffness_key, [0.5 * stiffness, 2.0 * stiffness])]
+                  ("fluid.eos.stiffness", [0.5 * stiffness, 2.0 * stiffness])]
     else:
         raise KeyError(f"no search space for method {method!r} (known: {', '.join(METHODS)})")
     assert [len(v) for _, v in grid] == list(GRID_SHAPE) and all(len(v) == STAGE_VALUES for _, v in stages)
@@ -188,11 +206,11 @@ def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path 
     skeletal, published = ROWS[figure_case]
     name = published if method == "published" else skeletal
     tolerances = gates(skeletal, tier)
-    case = load_case(name, tier=tier)
-    grid, stages = space(case, method)
+    grid, stages = space(figure_case, method, load_case(name, tier=tier))
+    s0 = start(figure_case, method)
     out = Path(out)
     (ka, va), (kb, vb) = grid
-    landscape = [{ka: a, kb: b} for a in va for b in vb]
+    landscape = [{**s0, ka: a, kb: b} for a in va for b in vb]
     records = [_record(r, tolerances) for r in _run(landscape, name, tier, out, jobs)]
     best = max(records, key=lambda r: (r["score"], r["metrics"].get("iou") or 0.0))
     log = []
@@ -211,7 +229,7 @@ def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path 
             best = better
         print(f"search {figure_case} {method}: stage {key}: scores {[round(t['score'], 4) for t in tried]}, "
               f"best {best['score']:.4f}", file=sys.stderr)
-    result = {"case": figure_case, "method": method, "run_case": name, "tier": tier, "gated_by": skeletal,
+    result = {"case": figure_case, "method": method, "run_case": name, "tier": tier, "gated_by": skeletal, "start": s0,
               "tolerances": tolerances, "evaluations": len(records),
               "landscape": {"axes": [ka, kb], "values": [va, vb],
                             "score": [[records[i * len(vb) + j]["score"] for j in range(len(vb))] for i in range(len(va))],

@@ -159,22 +159,25 @@ def load_state(path: Path):
                          scalar)
 
 
-def git_commit() -> str:
+def git_commit() -> str | None:
+    """The commit of the code that ran, or None outside a git clone (an installed wheel)."""
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
                              text=True, timeout=5)
-        return out.stdout.strip() or "unknown"
+        return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
-        return "unknown"
+        return None
 
 
 def working_tree() -> dict:
     """Provenance of the code that ran: the commit, whether tracked files differ from it (``dirty``),
     and a hash of that difference (``diff_sha256``, 12 hex digits), so a run from a modified tree is
-    never recorded as the clean commit."""
+    never recorded as the clean commit. Outside a clone all three are None (unknown, not clean)."""
     import hashlib
 
     commit = git_commit()
+    if commit is None:
+        return {"commit": None, "dirty": None, "diff_sha256": None}
     try:
         diff = subprocess.run(["git", "diff", "HEAD"], cwd=Path(__file__).parent, capture_output=True, timeout=10).stdout
     except (OSError, subprocess.SubprocessError):
@@ -183,9 +186,36 @@ def working_tree() -> dict:
 
 
 def code_version() -> str:
-    """The git commit, plus a hash of the uncommitted changes to tracked files when there are any."""
+    """The git commit, plus a hash of the uncommitted changes to tracked files when there are any
+    ("unknown" outside a clone)."""
     tree = working_tree()
+    if tree["commit"] is None:
+        return "unknown"
     return tree["commit"] if not tree["dirty"] else f"{tree['commit']}+{tree['diff_sha256']}"
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), else what the platform module knows."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def provenance() -> dict:
+    """Where and when a run ran: UTC timestamp, host, CPU, platform and the command line (None where
+    unknown), for metrics.json and run.json."""
+    import datetime
+    import platform
+
+    return {"timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "host": platform.node() or None, "cpu": cpu_model() or None, "platform": platform.platform() or None,
+            "command": list(sys.argv) if sys.argv and sys.argv[0] else None}
 
 
 # every library whose version can shape a result or a figure (those not installed are left out)

@@ -29,7 +29,7 @@ from reference.params import CaseError
 from skelsph.build import build
 from skelsph.case import Case, load_case
 from skelsph.guard import RunGuard, SimulationError
-from skelsph.output import code_version, write_json, write_state
+from skelsph.output import code_version, provenance, working_tree, write_json, write_state
 from skelsph.validators import resolve_validator
 from variants import get_variant
 
@@ -151,7 +151,8 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
             os.remove(out / stale)  # an old result must not pass for this run's
     (out / "case.toml").write_text(tomli_w.dumps(_toml_ready(case.data)))
     (out / "case_hash.txt").write_text(case.hash + "\n")
-    write_json(out / "run.json", {"variant": variant, "fallback": fallback, "threads": impl.threads()})  # for --resume
+    write_json(out / "run.json", {"variant": variant, "fallback": fallback, "threads": impl.threads(),  # for --resume
+                                  "provenance": provenance(), "working_tree": working_tree()})
     run = Run(case, sim, validator, out, frames, progress, append=False)
     run.setup["build"] = build_seconds
     return run.execute(max_steps)

@@ -7,7 +7,7 @@ import os
 
 from variants import get_variant
 
-from skelsph.output import git_commit, library_versions, working_tree
+from skelsph.output import git_commit, library_versions, provenance, working_tree
 from skelsph.validators.glossary import SCHEMA_VERSION
 
 
@@ -142,4 +142,5 @@ def run_record(case, sim, validator, metrics: dict, passed: bool, clock, setup: 
         "cpu_count": os.cpu_count(),
         "git_commit": git_commit(),
         "working_tree": working_tree(),
+        "provenance": provenance(),
     }

@@ -40,15 +40,9 @@ def default_dir() -> Path:
 
 def machine() -> dict:
     """The machine a record was measured on; ``id``: 12 hex digits of the rest."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    m = {"cpu": cpu, "cpu_count": os.cpu_count(), "system": platform.system(), "python": platform.python_version()}
+    from skelsph.output import cpu_model
+
+    m = {"cpu": cpu_model(), "cpu_count": os.cpu_count(), "system": platform.system(), "python": platform.python_version()}
     m["id"] = hashlib.sha256(json.dumps(m, sort_keys=True).encode()).hexdigest()[:12]
     return m
 

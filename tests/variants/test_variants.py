@@ -472,9 +472,12 @@ def test_labels_say_which_code_ran_each_effect():
                    "numba")
     assert detail.implementations["skeletal_control"].startswith("numba (pair search) + reference")
     assert build(load_case("sphere_keyframe_2d"), "numba").implementations["skeletal_control"] == \
-        "numba (coverage, attraction, velocity force) + reference (confinement)"
-    plain = load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.confinement_weight": 0.0})
-    assert build(plain, "numba").implementations["skeletal_control"] == "numba"
+        "numba (coverage, attraction, velocity force) + reference (RBF shape force sums)"
+    field = load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.method": "distance_field",
+                                                       "effects.skeletal_control.confinement_weight": 300.0})
+    assert build(field, "numba").implementations["skeletal_control"] == \
+        "numba (coverage, attraction, velocity force) + reference (RBF shape force sums, confinement)"
+    assert build(load_case("sphere_keyframe_2d_paper"), "numba").implementations["skeletal_control"] == "numba"
 
 
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d_dfsph", "dam_break_2d_dfsph"])

@@ -753,7 +753,8 @@ class _CompiledHand:
 class SkeletalControlNumba(SkeletalControl):
     """The control force compiled: in plain mode, the coverage, the forces and the control-velocity limit
     (``_control_force``, searching a cell grid of the fluid: each skeletal particle visits the cells its
-    support touches), with either weighting; the confinement's signed distance of a hand target
+    support touches), with either weighting; the pair search of the RBF shape force (its sums run the
+    reference's code on the compiled pairs); the confinement's signed distance of a hand target
     (``_capsules_distance``; other targets' signed distances, numpy or a voxel grid, run the reference's
     code, as does the rest of the confinement); the pair search of the detail-preserving mode (every
     skeletal-fluid distance, as the reference computes them). The detail-preserving mode's filtered
@@ -808,8 +809,9 @@ class SkeletalControlNumba(SkeletalControl):
     def implementation(self) -> str:
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
-        if self.W_s > 0:  # a hand's signed distance is compiled; other targets' are their own numpy code
-            return "numba (coverage, attraction, velocity force) + reference (confinement)"
+        parts = [name for name, on in (("RBF shape force sums", self.W_f > 0), ("confinement", self.W_s > 0)) if on]
+        if parts:  # the shape force's pairs are compiled (pairs_within); a hand's signed distance is compiled
+            return f"numba (coverage, attraction, velocity force) + reference ({', '.join(parts)})"
         return "numba"
 
     def acceleration(self, ctx):

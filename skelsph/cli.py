@@ -43,7 +43,8 @@ def cmd_cases(args) -> int:
 
 
 def cmd_show(args) -> int:
-    """The resolved case (tier and --set applied), its gates, its particle count and an estimated cost."""
+    """The resolved case (tier and --set applied) on stdout, a case file that loads; its gates, its particle
+    count and an estimated cost on stderr."""
     import math
 
     import tomli_w
@@ -55,11 +56,15 @@ def cmd_show(args) -> int:
     case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
     print(f"# {case.name} ({case.file}), tier {args.tier}, hash {case.hash[:16]}")
     print(tomli_w.dumps(_toml_ready(case.data)))
+
+    def say(*a):
+        print(*a, file=sys.stderr)
+
     v = case["validation"]
-    print("gates:" if v and v.get("tolerances") else "gates: none")
+    say("gates:" if v and v.get("tolerances") else "gates: none")
     for metric, tol in ((v or {}).get("tolerances") or {}).items():
         bounds = " and ".join(f"{k} {tol[k]:g}" for k in ("min", "max") if tol.get(k) is not None)
-        print(f"  {metric:28s} {bounds}{'   (invariant)' if tol.get('invariant') else ''}")
+        say(f"  {metric:28s} {bounds}{'   (invariant)' if tol.get('invariant') else ''}")
     dx, dim = case["sph"]["spacing"], case.dim
     n = check_memory(case)
     n_fluid = len(case["fluid_points"]) + sum(
@@ -73,12 +78,12 @@ def cmd_show(args) -> int:
         dt, how = t["cfl_number"] * 0.5 * case["sph"]["support_factor"] * dx / c, "acoustic CFL at rest (an upper bound)"
     else:
         dt, how = None, ""
-    print(f"particles: about {n_fluid} fluid, {n} in all (fluid blocks and points: cases placed by the control "
+    say(f"particles: about {n_fluid} fluid, {n} in all (fluid blocks and points: cases placed by the control "
           f"fit count theirs at build); memory about {estimated_bytes(n, dim, case['sph']['support_factor']) / 2**20:.0f} MiB")
     if dt:
         steps = t["end"] / dt
         at_least = "" if t["step"] == "fixed" else "at least "
-        print(f"cost: end {t['end']:g} s, dt about {dt:.3g} s ({how}): {at_least}about {steps:.3g} steps, "
+        say(f"cost: end {t['end']:g} s, dt about {dt:.3g} s ({how}): {at_least}about {steps:.3g} steps, "
               f"{steps * n:.3g} particle-steps (numba: ~2e6 fluid-particle-steps/s on one core, see `skelsph throughput`)")
     return 0
 

@@ -19,7 +19,9 @@ checkpoint is only read back by the code version that wrote it and only for the 
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -53,6 +55,13 @@ def make_validator(case: Case):
     return cls({k: val for k, val in v.items() if k not in ("type", "tolerances")}, case)
 
 
+def _installed(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
 class Run:
     """One run: the simulation, its validator and its trackers, and the directory they write."""
 
@@ -64,6 +73,10 @@ class Run:
         self.guard = RunGuard(case["guard"], sim)
         self.clock = ClockTracker()
         self.observe = ObserveTracker(self.validator, t0, t["observe_interval"], t1) if self.validator else None
+        if frames and not _installed("pyvista"):  # a core install: run, write no frames
+            print("warning: pyvista is not installed: no frames written (pip install 'skelsph[viz]' for them)",
+                  file=sys.stderr)
+            frames = False
         self.trackers = {
             "observe": self.observe,
             "frames": FrameTracker(out, t0, t["output_interval"], t1) if frames else None,

@@ -169,11 +169,18 @@ def test_report_from_missing_or_empty_results_exits_2_and_writes_nothing(tmp_pat
         assert not (tmp_path / "page").exists()
 
 
-def test_show_prints_the_resolved_case_its_gates_and_its_size():
+def test_show_prints_the_resolved_case_its_gates_and_its_size(tmp_path):
+    """stdout is the resolved case, a file that loads (the add-a-case tutorial's first step, with its name
+    set to the file's stem as the tutorial says); the gates and the size go to stderr."""
     out = _cli("show", "hydrostatic_column_2d", "--tier", "fine")
     assert out.returncode == 0, out.stderr
     assert '"sph.spacing" = 0.01' in out.stdout and "spacing = 0.01" in out.stdout
-    assert "pressure_l1                  max 0.003" in out.stdout and "about 2500 fluid" in out.stdout
+    assert "pressure_l1                  max 0.003" in out.stderr and "about 2500 fluid" in out.stderr
+    assert "gates" not in out.stdout
+    mine = tmp_path / "my_column.toml"
+    mine.write_text(out.stdout.replace('name = "hydrostatic_column_2d"', 'name = "my_column"'))
+    case = load_case(mine, tier=None)
+    assert case["sph"]["spacing"] == 0.01 and case.name == "my_column"
     assert _cli("show", "no_such_case").returncode == 2
 
 

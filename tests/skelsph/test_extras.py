@@ -36,13 +36,13 @@ def core_only(tmp_path, *args):
 def test_the_core_lists_the_cases_and_runs_a_case_with_the_reference(tmp_path):
     r = core_only(tmp_path, "cases")
     assert r.returncode == 0 and "free_fall" in r.stdout and "hand_smoke_3d_paper" in r.stdout
-    r = core_only(tmp_path, "run", "free_fall", "--no-frames", "--out", str(tmp_path / "ff"))
+    r = core_only(tmp_path, "run", "free_fall", "--out", str(tmp_path / "ff"))  # as `skelsph cases` suggests
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "ff" / "metrics.json").exists()
+    assert (tmp_path / "ff" / "metrics.json").exists() and not (tmp_path / "ff" / "frames").exists()
+    assert "warning: pyvista is not installed: no frames written" in r.stderr
 
 
 @pytest.mark.parametrize("args,extra", [
-    (["run", "free_fall", "--out", "ff"], "viz"),  # frames need pyvista
     (["run", "free_fall", "--no-frames", "--variant", "numba", "--out", "ff2"], "numba"),
     (["run", "sphere_keyframe_2d", "--no-frames", "--out", "sk"], "crosscheck"),
     (["run", "diffusion_2d", "--no-frames", "--out", "d"], "eulerian"),
@@ -56,3 +56,5 @@ def test_a_missing_extra_is_one_line_naming_it(tmp_path, args, extra):
              if ln.strip() and not ln.startswith(("validating", "  ")) and not progress.match(ln)]
     assert len(lines) == 1 and f"skelsph[{extra}]" in lines[0], r.stderr
     assert "Traceback" not in r.stderr
+    if extra in ("numba", "crosscheck"):  # found while building, before anything is written
+        assert not (tmp_path / args[args.index("--out") + 1]).exists()

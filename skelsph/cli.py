@@ -101,6 +101,7 @@ def cmd_run(args) -> int:
         if not args.case:
             raise CaseError("skelsph run", "case", None, "name a case (see `skelsph cases`) or give --resume DIR")
         case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
+        check_extras([case], args.variant)
         out = Path(args.out or f"runs/{case.name}-{args.tier}")
         result = run_case(case, out, variant=args.variant, frames=not args.no_frames, max_steps=args.max_steps,
                           threads=args.threads,
@@ -240,6 +241,11 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
+    if not args.from_results:  # every case the page runs, and the page's own libraries, before any work
+        from skelsph.case import available_cases, load_case
+
+        names = args.cases or [p.stem for p in available_cases()]
+        check_extras([load_case(n, tier=None) for n in names], page=True)
     from skelsph.report.page import run_report
 
     if args.from_results:
@@ -350,6 +356,39 @@ def missing_extra(module: str) -> str | None:
     extra, what = EXTRAS[top]
     package = {"pde": "py-pde", "imageio_ffmpeg": "imageio-ffmpeg"}.get(top, top)
     return f"{package} is not installed; it is needed for {what}: pip install 'skelsph[{extra}]' (or skelsph[all])"
+
+
+def _installed(module: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def check_extras(cases=(), variant: str = "reference", page: bool = False) -> None:
+    """Refuse, before any work, a command whose cases or options need optional modules that are missing:
+    one line naming every missing one and the extras that bring them (exit 2, nothing written)."""
+    from skelsph.validators import resolve_validator
+
+    needed = {"numba"} if variant != "reference" else set()
+    if page:
+        needed |= {"numba", "jinja2", "matplotlib"}
+    for case in cases:
+        if case.effect("skeletal_control") is not None:
+            needed.add("cvxpy")  # every RBF fit is cross-checked
+            for k in case.effect("skeletal_control")["keyframes"]:
+                needed |= {"letters": {"matplotlib"}, "mesh": {"pyvista"}}.get(k["target"]["type"], set())
+        validation = case["validation"]
+        if validation:
+            needed |= set(getattr(resolve_validator(validation["type"], case.file), "requires", ()))
+    missing = sorted(m for m in needed if not _installed(m))
+    if missing:
+        extras = sorted({EXTRAS[m][0] for m in missing})
+        names = ", ".join(f"{ {'pde': 'py-pde'}.get(m, m)} ({EXTRAS[m][1]})" for m in missing)
+        raise CaseError("the command", "extras", ", ".join(missing),
+                        f"not installed: {names}: pip install 'skelsph[{','.join(extras)}]' (or skelsph[all])")
 
 
 def _tiers() -> str:

@@ -32,6 +32,7 @@ class AdvectionTransport(Validator):
     numbers are the ones that show what the grid loses on the filament."""
 
     name = "advection_transport"
+    requires = ("pde",)  # its py-pde grid solution (skelsph.eulerian)
     parameters = {
         "amplitude": Param("float", 1.0),
         "center": Param("vector", unit="m"),

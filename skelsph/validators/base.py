@@ -53,6 +53,7 @@ class Validator:
     name = "validator"
     parameters: dict[str, Param] = {}
     metrics: tuple[str, ...] = ()
+    requires: tuple[str, ...] = ()  # optional modules its companions import (checked before a run starts)
 
     def __init__(self, params: dict, case):
         self.params = params

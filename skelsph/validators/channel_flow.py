@@ -32,6 +32,7 @@ class ChannelFlowSeries(Validator):
     """
 
     name = "channel_flow_series"
+    requires = ("pde",)  # its py-pde grid solution (skelsph.eulerian)
     parameters = {
         "flow": Param("str", doc="poiseuille or couette", choices=("poiseuille", "couette")),
         "channel_width": Param("float", unit="m", doc="L: walls at y = lower, lower + L", check=positive),

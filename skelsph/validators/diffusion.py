@@ -24,6 +24,7 @@ class DiffusionGaussian(Validator):
     (|sum V T - sum V T(0)| / sum V T(0)), grid_l2_error (the finest grid), grid_order, grid_wall_seconds."""
 
     name = "diffusion_gaussian"
+    requires = ("pde",)  # its py-pde grid solution (skelsph.eulerian)
     parameters = {
         "diffusivity": Param("float", unit="m^2/s", check=positive),
         "amplitude": Param("float", 1.0),

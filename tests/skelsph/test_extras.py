@@ -56,5 +56,12 @@ def test_a_missing_extra_is_one_line_naming_it(tmp_path, args, extra):
              if ln.strip() and not ln.startswith(("validating", "  ")) and not progress.match(ln)]
     assert len(lines) == 1 and f"skelsph[{extra}]" in lines[0], r.stderr
     assert "Traceback" not in r.stderr
-    if extra in ("numba", "crosscheck"):  # found while building, before anything is written
-        assert not (tmp_path / args[args.index("--out") + 1]).exists()
+    assert not (tmp_path / args[args.index("--out") + 1]).exists()  # found before any work: nothing written
+
+
+def test_the_report_names_every_missing_extra_at_once_before_any_work(tmp_path):
+    r = core_only(tmp_path, "report", "--out", "page")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    for extra in ("numba", "report", "crosscheck", "eulerian"):
+        assert extra in r.stderr.split("pip install")[1], r.stderr
+    assert not (tmp_path / "page").exists()

@@ -104,6 +104,16 @@ def space(figure_case: str, method: str, case) -> tuple[list[tuple[str, list]], 
     return grid, stages
 
 
+def beyond(values: list[float], upward: bool) -> float:
+    """One grid step past the last (``upward``) or the first value: the same difference for an evenly
+    spaced axis (a level in (0, 1)), the same ratio otherwise (gains)."""
+    a, b = (values[-2], values[-1]) if upward else (values[1], values[0])
+    steps = [y - x for x, y in zip(values, values[1:])]
+    if all(abs(d - steps[0]) <= 1e-9 * max(abs(steps[0]), 1e-300) for d in steps):
+        return round(b + (b - a), 12)
+    return b * b / a
+
+
 def gates(name: str, tier: str) -> dict:
     """{metric: tolerance} of the gated case ``name`` at ``tier`` (invariants left out)."""
     from skelsph.case import load_case
@@ -214,10 +224,9 @@ def search(figure_case: str, method: str, tier: str = "coarse", out: str | Path 
     records = [_record(r, tolerances) for r in _run(landscape, name, tier, out, jobs)]
     best = max(records, key=lambda r: (r["score"], r["metrics"].get("iou") or 0.0))
     log = []
-    # the edges: each axis one step beyond the grid on the side of its best point (x 2 or / 2), so a
-    # landscape still rising at its edge is followed (2 runs, every method alike)
-    at = best["overrides"]
-    edges = [(k, [v[-1] * 2.0 if v.index(at[k]) >= len(v) / 2 else v[0] / 2.0]) for k, v in grid]
+    # the edges: each axis one step beyond the grid on the side of its best point, so a landscape still
+    # rising at its edge is followed (2 runs, every method alike)
+    edges = [(k, [beyond(v, v.index(best["overrides"][k]) >= len(v) / 2)]) for k, v in grid]
     for key, values in edges + stages:
         trial = [{**best["overrides"], key: v} for v in values]
         tried = [_record(r, tolerances) for r in _run(trial, name, tier, out, jobs)]

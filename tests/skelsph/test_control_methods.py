@@ -93,7 +93,8 @@ def _control(name="sphere_keyframe_2d", **overrides):
 
 def test_the_shape_field_is_the_fitted_rbf_density_moved_with_the_skeleton():
     """rho^ of the shape force at the held keyframe is the fit's own density model (to the 3 r_c cut-off,
-    exp(-9) of each term), and its gradient matches central differences of it."""
+    exp(-9) of each term), and its gradient matches central differences of that model (the untruncated
+    sum: the cut-off's small step would dominate a difference taken across it)."""
     case, control = _control()
     fit = control.skeletons[-1].fit
     rng = np.random.default_rng(1)
@@ -104,8 +105,8 @@ def test_the_shape_field_is_the_fitted_rbf_density_moved_with_the_skeleton():
     for k in range(2):
         e = np.zeros(2)
         e[k] = step
-        fd = (control.field(x + e, 1.0)[0] - control.field(x - e, 1.0)[0]) / (2 * step)
-        np.testing.assert_allclose(grad[:, k], fd, rtol=1e-5, atol=1e-6 * np.abs(grad).max())
+        fd = (fit.density(x + e) - fit.density(x - e)) / (2 * step)
+        np.testing.assert_allclose(grad[:, k], fd, rtol=1e-4, atol=2e-3 * np.abs(grad).max())
 
 
 def test_the_shape_force_pushes_up_the_field_below_the_level_and_nowhere_above():

@@ -35,6 +35,23 @@ def search_rows(searches: dict) -> list[dict]:
     return rows
 
 
+def confirmation_rows(saved: dict) -> list[dict]:
+    """Rows of the page's table of the best members run again: the repeats' IoU range (coarse) and the
+    fine tier with the same parameters, per (case, method)."""
+    rows = []
+    for case in sorted(set(saved["repeats"]) | set(saved["fine"])):
+        reps = (saved["repeats"].get(case) or {}).get("rows", {})
+        fine = (saved["fine"].get(case) or {}).get("rows", {})
+        for method in ("published", "skeletal", "distance_field", "volume_sampling"):
+            r, f = reps.get(method), fine.get(method)
+            if r or f:
+                rows.append({"case": case, "method": method, "iou_range": (r or {}).get("iou_range"),
+                             "fine_iou": ((f or {}).get("metrics") or {}).get("iou"),
+                             "fine_part": ((f or {}).get("metrics") or {}).get("part_iou_min"),
+                             "fine_score": (f or {}).get("score"), "fine_status": (f or {}).get("status")})
+    return rows
+
+
 def landscape_figures(searches: dict, out: Path) -> list[tuple[Path, str]]:
     from skelsph.plotting import pyplot
 

@@ -404,11 +404,12 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
         figs["validation" if f.stem != "control_shapes" else "control"].append((f, captions.get(f.stem, f.stem)))
     control = control_section(runs, out)
     figs["control"] += control["figures"]
-    from skelsph.report.method_figures import landscape_figures, root_cause_figure, search_rows
+    from skelsph.report.method_figures import confirmation_rows, landscape_figures, root_cause_figure, search_rows
     from skelsph.studies.search import ROWS
     from skelsph.studies.search import load as load_search
 
-    searched = load_search()["searches"]
+    saved_search = load_search()
+    searched = saved_search["searches"]
     figs["search"] = landscape_figures(searched, out)
     figs["root_cause"] = root_cause_figure(runs_dir, out, ROWS)
     renders_ok = render_available()
@@ -468,7 +469,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
            "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "method_labels": METHOD_LABELS,
-           "search": search_rows(searched), "claims": claims_table(runs_dir, runs_dir / "claims"),
+           "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],

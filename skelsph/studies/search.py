@@ -9,6 +9,8 @@ of a figure case is searched the same way, on the coarse tier, with the same num
      landscape still rising at its edge is followed;
   3. stages, one parameter at a time from the best point so far (2 values each, 5 stages = 10 runs);
      a value is kept when it scores better.
+The 3D hands, whose coarse runs take minutes, search every other grid value (3 x 2) and the first three
+stages: 14 evaluations for each method (``SMALL``).
 
 A point's score is the smallest gate ratio over the gated case's non-invariant gates at that tier
 (value / min for a minimum, max / value for a maximum): >= 1 passes every gate. Both methods are scored
@@ -42,6 +44,9 @@ ROWS = {
     "hand_liquid_3d": ("hand_liquid_3d", "hand_liquid_3d_paper"),
 }
 METHODS = ("published", "skeletal")
+# the 3D hands (a coarse run costs minutes) search a sub-grid of every other value of each axis (3 x 2) and
+# their first three stages: 14 evaluations for every method, at least the 6 and 12 of the rows before
+SMALL = {"hand_smoke_3d": ((0, 2, 4), (1, 3), 3), "hand_liquid_3d": ((0, 2, 4), (1, 3), 3)}
 JITTER = 0.05  # spacings: the repeats' uniform random displacement of the initial fluid
 SEEDS = 3
 GRID_SHAPE = (5, 4)
@@ -101,6 +106,10 @@ def space(figure_case: str, method: str, case) -> tuple[list[tuple[str, list]], 
     else:
         raise KeyError(f"no search space for method {method!r} (known: {', '.join(METHODS)})")
     assert [len(v) for _, v in grid] == list(GRID_SHAPE) and all(len(v) == STAGE_VALUES for _, v in stages)
+    if figure_case in SMALL:  # the same sub-grid and stages for every method (SMALL)
+        rows, cols, kept = SMALL[figure_case]
+        grid = [(grid[0][0], [grid[0][1][i] for i in rows]), (grid[1][0], [grid[1][1][j] for j in cols])]
+        stages = stages[:kept]
     return grid, stages
 
 

@@ -211,8 +211,8 @@ def _record(r: dict, tolerances: dict) -> dict:
     m = r.get("metrics") or {}
     return {"overrides": r["overrides"], "status": r["status"], "score": score(m, tolerances) if m else 0.0,
             "metrics": {k: m.get(k) for k in ("iou", "part_iou_min", "iou_later", "iou_start", "density_inside_mean",
-                                              "density_inside_max", "coverage_deficit", "misplaced_fraction")
-                        if k in m},
+                                              "density_inside_max", "coverage_deficit", "misplaced_fraction",
+                                              *tolerances) if k in m},
             "wall_seconds": r.get("wall_seconds"), "commit": r.get("commit"), "error": r.get("error")}
 
 

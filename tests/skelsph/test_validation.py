@@ -32,8 +32,10 @@ def out_of_reach(name):
         return {}
     search = found[(figure, "skeletal")]
     out = {}
-    for metric, tol in search["tolerances"].items():
-        if all(score(r["metrics"], {metric: tol}) < 1.0 for r in search["records"]):
+    for metric, tol in search["tolerances"].items():  # a metric the records do not hold is not evidence
+        recorded = [r for r in search["records"] if r["metrics"].get(metric) is not None]
+        if recorded and len(recorded) == len(search["records"]) and \
+                all(score(r["metrics"], {metric: tol}) < 1.0 for r in recorded):
             published = found.get((figure, "published"))
             out[metric] = (published or {}).get("best", {}).get("metrics", {}).get(metric)
     return out

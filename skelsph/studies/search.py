@@ -9,8 +9,8 @@ of a figure case is searched the same way, on the coarse tier, with the same num
      landscape still rising at its edge is followed;
   3. stages, one parameter at a time from the best point so far (2 values each, 5 stages = 10 runs);
      a value is kept when it scores better.
-The 3D hands, whose coarse runs take minutes, search every other grid value (3 x 2) and the first three
-stages: 14 evaluations for each method (``SMALL``).
+The 3D hands, whose coarse runs take minutes, search every other grid value (3 x 2) and three stages
+(not the contour spacing, whose fits take a quarter of an hour): 14 evaluations for each method (``SMALL``).
 
 A point's score is the smallest gate ratio over the gated case's non-invariant gates at that tier
 (value / min for a minimum, max / value for a maximum): >= 1 passes every gate. Both methods are scored
@@ -45,8 +45,10 @@ ROWS = {
 }
 METHODS = ("published", "skeletal")
 # the 3D hands (a coarse run costs minutes) search a sub-grid of every other value of each axis (3 x 2) and
-# their first three stages: 14 evaluations for every method, at least the 6 and 12 of the rows before
-SMALL = {"hand_smoke_3d": ((0, 2, 4), (1, 3), 3), "hand_liquid_3d": ((0, 2, 4), (1, 3), 3)}
+# three stages, the contour spacing left out (a fit of a hand with contours at half the spacing took over a
+# quarter of an hour, SLSQP over the weights and radii of hundreds of particles): 14 evaluations for every
+# method, at least the 6 and 12 of the rows before
+SMALL = {"hand_smoke_3d": ((0, 2, 4), (1, 3), (1, 2, 3)), "hand_liquid_3d": ((0, 2, 4), (1, 3), (1, 2, 3))}
 JITTER = 0.05  # spacings: the repeats' uniform random displacement of the initial fluid
 SEEDS = 3
 GRID_SHAPE = (5, 4)
@@ -109,7 +111,7 @@ def space(figure_case: str, method: str, case) -> tuple[list[tuple[str, list]], 
     if figure_case in SMALL:  # the same sub-grid and stages for every method (SMALL)
         rows, cols, kept = SMALL[figure_case]
         grid = [(grid[0][0], [grid[0][1][i] for i in rows]), (grid[1][0], [grid[1][1][j] for j in cols])]
-        stages = stages[:kept]
+        stages = [stages[k] for k in kept]
     return grid, stages
 
 

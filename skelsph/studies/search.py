@@ -116,11 +116,10 @@ def space(figure_case: str, method: str, case) -> tuple[list[tuple[str, list]], 
 
 
 def beyond(values: list[float], upward: bool) -> float:
-    """One grid step past the last (``upward``) or the first value: the same difference for an evenly
-    spaced axis (a level in (0, 1)), the same ratio otherwise (gains)."""
+    """One grid step past the last (``upward``) or the first value: the same difference for a level (an
+    axis inside (0, 1)), the same ratio for a gain (any other positive axis)."""
     a, b = (values[-2], values[-1]) if upward else (values[1], values[0])
-    steps = [y - x for x, y in zip(values, values[1:])]
-    if all(abs(d - steps[0]) <= 1e-9 * max(abs(steps[0]), 1e-300) for d in steps):
+    if 0.0 < min(values) and max(values) < 1.0:
         return round(b + (b - a), 12)
     return b * b / a
 

@@ -36,6 +36,8 @@ def test_an_edge_steps_by_the_grids_own_spacing():
     assert S.beyond([0.4, 0.5, 0.6, 0.7], False) == pytest.approx(0.3)
     assert S.beyond([2.5, 5.0, 10.0, 20.0, 40.0], True) == pytest.approx(80.0)  # a gain by its ratio
     assert S.beyond([7.5, 15.0, 30.0, 60.0], False) == pytest.approx(3.75)
+    assert S.beyond([15.0, 60.0], False) == pytest.approx(3.75)  # a two-value gain axis stays positive
+    assert S.beyond([0.5, 0.7], True) == pytest.approx(0.9)
 
 
 def test_the_physics_version_names_the_physics_trees():

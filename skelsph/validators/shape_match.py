@@ -87,7 +87,7 @@ class ShapeMatch(Validator):
     def shape_metrics(self, state, spacing, kernel):
         from scipy import ndimage
 
-        from reference.control.voxels import chamfer, colour_image, iou, voxelise_inside
+        from reference.control.voxels import chamfer, colour_image, iou
 
         target = self._target(None)
         f = state.fluid
@@ -96,10 +96,10 @@ class ShapeMatch(Validator):
         lo, hi = target.bounds()
         lo = np.minimum(lo, pts.min(axis=0)) - 2 * spacing
         hi = np.maximum(hi, pts.max(axis=0)) + 2 * spacing
-        grid = voxelise_inside(target.inside, lo, hi, voxel, self.case.dim)
+        grid, regions = self._target_voxels(target, lo, hi, voxel, spacing)
         fluid = colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
         inside_pts = grid.centres()[grid.mask.ravel()]
-        parts = [iou(fluid & region, grid.mask & region) for region in self._part_regions(target, grid, spacing)]
+        parts = [iou(fluid & region, grid.mask & region) for region in regions]
         centres = grid.centres()
         surfaces = [centres[(m & ~ndimage.binary_erosion(m)).ravel()] for m in (fluid, grid.mask)]
         sd = target.signed_distance(pts)
@@ -112,6 +112,17 @@ class ShapeMatch(Validator):
             "density_inside_mean": float(rho.mean()) if len(rho) else math.nan,
             "density_inside_max": float(rho.max()) if len(rho) else math.nan,
         }
+
+    def _target_voxels(self, target, lo, hi, voxel, spacing):
+        """(the target's voxel grid over [lo, hi], its parts' regions), kept for the last box asked: once
+        the fluid lies within the target's box the box stops changing and neither is made again."""
+        from reference.control.voxels import voxelise_inside
+
+        key = (tuple(np.round(lo, 12)), tuple(np.round(hi, 12)), voxel)
+        if getattr(self, "_voxels", (None,))[0] != key:
+            grid = voxelise_inside(target.inside, lo, hi, voxel, self.case.dim)
+            self._voxels = (key, grid, self._part_regions(target, grid, spacing))
+        return self._voxels[1], self._voxels[2]
 
     @staticmethod
     def _part_regions(target, grid, spacing):

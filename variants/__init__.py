@@ -51,6 +51,10 @@ class Variant(Protocol):
     def default_threads(self, n_fluid: int) -> int:
         """The thread count a run of ``n_fluid`` fluid particles uses when none is asked for."""
 
+    def colour_image(self, points, volumes, grid, kernel):
+        """reference.control.voxels.colour_image (the shape metrics' fluid image), by this variant's code.
+        A measurement, not the variant's physics: every compiled variant uses the exact (numba) build."""
+
 
 # Below this many fluid particles a second thread does not pay: measured on the 2-core machine (dam break,
 # 2026-12-15) 2D 512 particles 0.51 ms a step on one thread, 0.47 ms on two (1.08x), while a 400-particle
@@ -82,6 +86,11 @@ class ReferenceVariant:
 
     def default_threads(self, n_fluid):
         return 1
+
+    def colour_image(self, points, volumes, grid, kernel):
+        from reference.control.voxels import colour_image
+
+        return colour_image(points, volumes, grid, kernel)
 
 
 class CompiledVariant:
@@ -123,6 +132,9 @@ class CompiledVariant:
         import numba
 
         return 1 if n_fluid < THREADS_PAY_FROM else numba.config.NUMBA_NUM_THREADS
+
+    def colour_image(self, points, volumes, grid, kernel):
+        return importlib.import_module("variants.numba.voxels").colour_image(points, volumes, grid, kernel)
 
 
 VARIANTS: dict[str, Variant] = {v.name: v for v in (

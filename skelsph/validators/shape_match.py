@@ -84,10 +84,13 @@ class ShapeMatch(Validator):
             self._keyframe_time = float(spec["time"])
         return self._target_obj
 
-    def shape_metrics(self, state, spacing, kernel):
+    def shape_metrics(self, state, spacing, kernel, variant="reference"):
+        """The shape metrics of ``state`` against the last keyframe's target; the fluid's colour image by
+        the run's variant (``variants``: the reference's k-d tree, or its compiled twin; equal to rounding)."""
         from scipy import ndimage
 
-        from reference.control.voxels import chamfer, colour_image, iou
+        from reference.control.voxels import chamfer, iou
+        from variants import get_variant
 
         target = self._target(None)
         f = state.fluid
@@ -97,7 +100,7 @@ class ShapeMatch(Validator):
         lo = np.minimum(lo, pts.min(axis=0)) - 2 * spacing
         hi = np.maximum(hi, pts.max(axis=0)) + 2 * spacing
         grid, regions = self._target_voxels(target, lo, hi, voxel, spacing)
-        fluid = colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
+        fluid = get_variant(variant).colour_image(pts, state.mass[f] / state.density[f], grid, kernel)
         inside_pts = grid.centres()[grid.mask.ravel()]
         parts = [iou(fluid & region, grid.mask & region) for region in regions]
         centres = grid.centres()
@@ -182,7 +185,7 @@ class ShapeMatch(Validator):
         out = {"t": sim.state.time, "mass": float(sim.state.mass[f].sum())}
         if not np.all(sim.state.density[f] > 0):  # before the first force evaluation
             sim.state.density[f] = sim.settings.eos.rest_density
-        out.update(self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel))
+        out.update(self.shape_metrics(sim.state, sim.spacing, sim.settings.density_kernel, sim.variant))
         out.update(self.control_diagnostics(sim))
         return out
 
@@ -229,7 +232,7 @@ class ShapeMatch(Validator):
         f = unc.state.fluid  # kept for the report's side-by-side view (metrics.json validator_info)
         self.extra = {**(self.extra or {}), "uncontrolled": {
             "time": float(unc.state.time), "position": unc.state.position[f].round(6).tolist()}}
-        return self.shape_metrics(unc.state, unc.spacing, unc.settings.density_kernel)["iou"]
+        return self.shape_metrics(unc.state, unc.spacing, unc.settings.density_kernel, unc.variant)["iou"]
 
 
 @figure_for("shape_match")

@@ -472,11 +472,11 @@ def test_labels_say_which_code_ran_each_effect():
                    "numba")
     assert detail.implementations["skeletal_control"].startswith("numba (pair search) + reference")
     assert build(load_case("sphere_keyframe_2d"), "numba").implementations["skeletal_control"] == \
-        "numba (coverage, attraction, velocity force) + reference (RBF shape force sums)"
+        "numba (coverage, attraction, velocity force, RBF field) + reference (shape force from the field)"
     field = load_case("sphere_keyframe_2d", overrides={"effects.skeletal_control.method": "distance_field",
                                                        "effects.skeletal_control.confinement_weight": 300.0})
     assert build(field, "numba").implementations["skeletal_control"] == \
-        "numba (coverage, attraction, velocity force) + reference (RBF shape force sums, confinement)"
+        "numba (coverage, attraction, velocity force, RBF field) + reference (shape force from the field, confinement)"
     assert build(load_case("sphere_keyframe_2d_paper"), "numba").implementations["skeletal_control"] == "numba"
 
 
@@ -499,3 +499,24 @@ def test_dfsph_steps_match_the_reference(name):
         assert ref.pressure_solver.total_iterations == var.pressure_solver.total_iterations
         assert ref.pressure_solver.total_iterations_v == var.pressure_solver.total_iterations_v
     assert var.pressure_solver.total_iterations > 20  # the solves iterated
+
+
+@pytest.mark.parametrize("dim,kernel", [(2, "wendland_c2"), (3, "poly6"), (3, "cubic_spline")])
+def test_compiled_colour_image_equals_the_reference(dim, kernel):
+    """The shape metrics' fluid image (variants.numba.voxels, visiting each particle's box of cells) is the
+    reference's k-d tree image, cell for cell, with particles outside the grid and at its corners too."""
+    from reference.control.voxels import colour_image, voxelise_inside
+    from reference.smoothing_kernels import make_kernel
+    from variants import get_variant
+
+    rng = np.random.default_rng(dim)
+    n, side = 3000, 0.1
+    points = rng.uniform(-0.01, side + 0.01, (n, dim))
+    dx = side / n ** (1 / dim)
+    volumes = np.full(n, side**dim / n) * rng.uniform(0.5, 1.5, n)
+    grid = voxelise_inside(lambda x: np.zeros(len(x), bool), np.zeros(dim), np.full(dim, side), 0.5 * dx, dim)
+    w = make_kernel(kernel, 2 * dx, dim)
+    expected = colour_image(points, volumes, grid, w)
+    assert 0.3 < expected.mean() < 0.99  # a surface crosses the grid: cells on both sides of c = 1/2
+    assert np.array_equal(get_variant("numba").colour_image(points, volumes, grid, w), expected)
+    assert np.array_equal(get_variant("reference").colour_image(points, volumes, grid, w), expected)

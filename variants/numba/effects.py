@@ -26,7 +26,7 @@ from reference.effects.pressure_monaghan1992 import PressureMonaghan1992
 from reference.effects.pressure_mueller2003 import PressureMueller2003
 from reference.effects.viscosity_morris1997 import SINGULARITY_GUARD as MORRIS_GUARD
 from reference.control.targets import Hand
-from reference.effects.skeletal_control import SkeletalControl
+from reference.effects.skeletal_control import FIELD_CUTOFF, SkeletalControl
 from reference.effects.surface_tension_mueller2003 import SurfaceTensionMueller2003
 from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
@@ -713,6 +713,30 @@ def _control_force(xc, vc, hc, peak, scale, rows, x, v, mass, rho, attraction_we
     return a, w_sum.max() if n else 0.0
 
 
+
+@njit_parallel
+def _rbf_field(xc, rc, wc, x, cutoff):
+    """reference SkeletalControl.field: rho^(x_j) = sum_c W_c exp(-|x_c - x_j|^2 / r_c^2) (kg/m^3) and its
+    gradient sum_c 2 W_c exp(...) (x_c - x_j) / r_c^2 (kg/m^4) over the c with |x_c - x_j| < cutoff r_c, at
+    each point x_j. Skeletal particles are few, so each point visits every c (parallel over the points,
+    no shared sums)."""
+    n, d = x.shape
+    rho = np.zeros(n)
+    grad = np.zeros((n, d))
+    for j in prange(n):
+        for c in range(xc.shape[0]):
+            s = 0.0
+            for m in range(d):
+                t = xc[c, m] - x[j, m]
+                s += t * t
+            r2 = rc[c] * rc[c]
+            if s < cutoff * cutoff * r2:
+                e = wc[c] * np.exp(-s / r2)
+                rho[j] += e
+                for m in range(d):
+                    grad[j, m] += 2.0 * e * (xc[c, m] - x[j, m]) / r2
+    return rho, grad
+
 @njit_parallel
 def _capsules_distance(x, start, end, radius):
     """reference.control.targets.Hand.signed_distance: the minimum over the capsules s of
@@ -753,8 +777,9 @@ class _CompiledHand:
 class SkeletalControlNumba(SkeletalControl):
     """The control force compiled: in plain mode, the coverage, the forces and the control-velocity limit
     (``_control_force``, searching a cell grid of the fluid: each skeletal particle visits the cells its
-    support touches), with either weighting; the pair search of the RBF shape force (its sums run the
-    reference's code on the compiled pairs); the confinement's signed distance of a hand target
+    support touches), with either weighting; the RBF density field and its gradient that the shape force
+    reads (``_rbf_field``; the force from them, a few array operations per point, runs the reference's
+    code); the confinement's signed distance of a hand target
     (``_capsules_distance``; other targets' signed distances, numpy or a voxel grid, run the reference's
     code, as does the rest of the confinement); the pair search of the detail-preserving mode (every
     skeletal-fluid distance, as the reference computes them). The detail-preserving mode's filtered
@@ -777,6 +802,13 @@ class SkeletalControlNumba(SkeletalControl):
                        0.0, 0.0, numba.get_num_threads())
         self.pairs_within(one, np.ones(1), one)
         _capsules_distance(one, one, np.ones((1, dim)), np.ones(1))
+        _rbf_field(one, np.ones(1), np.ones(1), one, FIELD_CUTOFF)
+
+    def field(self, x, t):
+        xc, rc, wc = self.field_state(t)
+        return _rbf_field(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(rc, dtype=np.float64),
+                          np.ascontiguousarray(wc, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64),
+                          FIELD_CUTOFF)
 
     @staticmethod
     def pairs_within(xc, hc, x):
@@ -809,9 +841,10 @@ class SkeletalControlNumba(SkeletalControl):
     def implementation(self) -> str:
         if self.detail_preserving:
             return "numba (pair search) + reference (detail-preserving filtered velocity and forces)"
-        parts = [name for name, on in (("RBF shape force sums", self.W_f > 0), ("confinement", self.W_s > 0)) if on]
-        if parts:  # the shape force's pairs are compiled (pairs_within); a hand's signed distance is compiled
-            return f"numba (coverage, attraction, velocity force) + reference ({', '.join(parts)})"
+        compiled = "coverage, attraction, velocity force" + (", RBF field" if self.W_f > 0 else "")
+        parts = [name for name, on in (("shape force from the field", self.W_f > 0), ("confinement", self.W_s > 0)) if on]
+        if parts:  # a hand's signed distance is compiled; the rest of the confinement is the reference's
+            return f"numba ({compiled}) + reference ({', '.join(parts)})"
         return "numba"
 
     def acceleration(self, ctx):

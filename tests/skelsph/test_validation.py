@@ -21,9 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def out_of_reach(name):
-    """{metric: the published method's best value} for the gates of control case ``name`` that no member
-    of its equal-budget skeletal search met (reports/sweeps/search: the evidence the page shows beside its
-    FAIL); {} where the search met every gate or none was saved."""
+    """{metric: the published method's best value} for the gates that control case ``name``'s best member
+    fails, when no finished member of its equal-budget skeletal search (reports/sweeps/search, the evidence
+    the page shows beside its FAIL) met every gate at once (a member that broke is no evidence either way);
+    {} where a member met them all or no search was saved."""
     from skelsph.studies.search import ROWS, load, score
 
     figure = next((c for c, (skeletal, _) in ROWS.items() if skeletal == name), None)
@@ -31,26 +32,26 @@ def out_of_reach(name):
     if figure is None or (figure, "skeletal") not in found:
         return {}
     search = found[(figure, "skeletal")]
-    out = {}
-    for metric, tol in search["tolerances"].items():  # a metric the records do not hold is not evidence
-        recorded = [r for r in search["records"] if r["metrics"].get(metric) is not None]
-        if recorded and len(recorded) == len(search["records"]) and \
-                all(score(r["metrics"], {metric: tol}) < 1.0 for r in recorded):
-            published = found.get((figure, "published"))
-            out[metric] = (published or {}).get("best", {}).get("metrics", {}).get(metric)
-    return out
+    tolerances = search["tolerances"]
+    finished = [r for r in search["records"] if r["status"] == "ok"]
+    if not finished or any(r["score"] >= 1.0 for r in finished):  # the score the search judged it by
+        return {}
+    best = search["best"]["metrics"]
+    published = found.get((figure, "published"), {}).get("best", {}).get("metrics", {})
+    return {m: published.get(m) for m, tol in tolerances.items() if m in best and score(best, {m: tol}) < 1.0}
 
 
 def run_and_check(name, tmp_path, expected_metrics, frames=False, variant="numba", overrides=None):
-    """Run a case's coarse tier and hold it to its gates. A control case's gate that its saved search shows
-    out of reach for every skeletal member may fail (the page shows FAIL with the evidence), but not fall
-    below the published method's best member: every other gate must pass."""
+    """Run a case's coarse tier and hold it to its gates. Where a control case's saved search found no
+    skeletal member that meets every gate, the gates its best member fails may fail here (the page shows
+    FAIL with the evidence), but not fall below the published method's best member: every other gate must
+    pass."""
     case = load_case(name, tier="coarse", overrides=overrides)
     result = run_case(case, tmp_path / name, variant=variant, fallback=True, frames=frames, progress=False)
     metrics = result["metrics"]
     for m in expected_metrics:
         assert m in metrics and metrics[m]["tolerance"] is not None, f"{name}: {m} has no tolerance"
-    allowed = out_of_reach(name) if overrides is None else {}
+    allowed = out_of_reach(name) if set(overrides or {}) <= {"time.end"} else {}  # the member itself, maybe stopped early
     failed = {k: (v["value"], v["tolerance"]) for k, v in metrics.items() if v["passed"] is False and k not in allowed}
     assert not failed, f"{name}: failed metrics {failed}"
     for k, published in allowed.items():  # the skeletal row at least as good as the published method's best

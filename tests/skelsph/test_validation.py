@@ -98,7 +98,7 @@ def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
     assert r["implementations"]["artificial_viscosity_monaghan1992"] == "numba"
 
 
-@pytest.mark.slow(seconds=15)
+@pytest.mark.slow(seconds=55)
 def test_hydrostatic_column_2d_by_dfsph_is_exact_to_its_gates(tmp_path):
     """The incompressible solver on the weakly compressible case's gates: the particle pressures against
     rho0 g (H - y), the max speed, no wall crossing (reference.dfsph: the continuity density and the

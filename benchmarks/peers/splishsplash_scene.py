@@ -29,6 +29,7 @@ the fronts Z = max x / a at the window's ends showing that the fluid moved.
 """
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -68,13 +69,20 @@ def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
     if dim == 2:
         box_lower[2], box_upper[2] = -0.5, 0.5
     centre = [(u + l) / 2 for u, l in zip(box_upper, box_lower)]
+    body = {"geometryFile": str(scene_dir / "box.obj"), "translation": [(u + lo) / 2 for u, lo in zip(upper, lower)],
+            "scale": size, "isDynamic": False, "isWall": True, "mapInvert": True, "mapThickness": 0.0,
+            "mapResolution": resolution}
+    # a map built before (SPlisHSPlasH writes it to Cache/ but in 2D never reads it back): its ``mapFile``
+    built = sorted((scene_dir / "Cache").glob(f"box_sb_vm_*_r{resolution[0]}_{resolution[1]}_{resolution[2]}_*.cdm"))
+    if built:
+        body["mapFile"] = str(built[0])
     cfg = {
         "Configuration": {"pause": False, "sim2D": dim == 2, "particleRadius": spacing / 2, "simulationMethod": 0,
                           "gravitation": [0, -9.81, 0], "cflMethod": 0, "timeStepSize": DT,
                           "stopAt": steps * DT * (1 - 1e-6), "boundaryHandlingMethod": 0,
                           "enableVTKExport": False, "enablePartioExport": False, "enableStateExport": False},
         "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 0, "stiffness": 50000, "exponent": 7}],
-        "RigidBodies": [{"geometryFile": str(out / "box.obj"), "translation": centre,
+        "RigidBodies": [{"geometryFile": str(scene_dir / "box.obj"), "translation": centre,
                          "scale": [u - l for u, l in zip(box_upper, box_lower)], "isDynamic": False, "isWall": True,
                          "mapInvert": True, "mapThickness": 0.0, "mapResolution": [20, 20, 20], "samplingMode": 1}],
         "FluidBlocks": [{"denseMode": 0, "start": [spacing / 2, spacing / 2, -depth / 2 + spacing / 2 if dim == 3 else -0.5],
@@ -118,6 +126,8 @@ def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: P
 
     def after_step():
         record["steps"] += 1
+        if record["steps"] == 1:  # the boundary's volume map is loaded (or built) inside the first step
+            record["first_step_seconds"] = time.perf_counter() - t1
         t = sph.TimeManager.getCurrent().getTime()
         if t >= next_sample[0]:
             observe(t)
@@ -130,7 +140,141 @@ def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: P
     print(json.dumps(record))
 
 
+GAP = float(__import__("os").environ.get("RACE_GAP", "1.5"))  # spacings between a wall and the first particle
+PEER_A = 1.0  # m: the race's column width, SPlisHSPlasH's own scenes' scale (its absolute step bounds do not bind)
+
+
+def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: float, scene_dir: Path) -> Path:
+    """The fair race's scene, as SPlisHSPlasH's own dam-break scenes set one up (``data/Scenes/DamBreakModel*.json``):
+    metre scale (column width PEER_A), DFSPH (simulationMethod 4) with its defaults (maxError 0.01 %,
+    maxErrorV 0.1 %, divergence solver on, 2-100 iterations), the adaptive CFL step (cflMethod 1) at
+    ``cfl_factor`` (dt = cflFactor 0.4 d / |v|max; its default 0.5; 0.75 is skelsph's Courant number 0.3),
+    Bender 2019 volume-map walls (boundaryHandlingMethod 2) of a closed box, no viscosity, no output.
+    The fluid block holds ``counts`` particles per axis (x, height[, depth]) at ``spacing`` (m, here at
+    PEER_A scale) GAP d from the walls: SPlisHSPlasH's denseMode 0 places particles from the block's corner
+    plus one diameter, so the block runs from (GAP - 1) d to (n + GAP) d.
+    The box: 2D 9a x 4a (skelsph's container); 3D 6a long, 3a high, the block's depth plus GAP - 1 d on
+    each side deep (walled on both sides). The map's cells are one support radius (4 particle radii; its
+    DamBreakModel.json: 4 m / 40 at r = 0.025 m) along x and y; in 2D two across z, so that a node plane
+    lies at z = 0 where the map is read. Scenes of every ``cfl_factor`` share ``scene_dir`` and its map:
+    SPlisHSPlasH writes a map it builds to ``scene_dir/Cache``; a scene written after that names it as its
+    ``mapFile`` (its scene format's key for a prepared map), so the map is built once per geometry."""
+    scene_dir.mkdir(parents=True, exist_ok=True)
+    (scene_dir / "box.obj").write_text(BOX_OBJ)
+    a, d = PEER_A, spacing
+    if dim == 2:
+        lower, upper = [0.0, 0.0, -0.5], [9 * a, 4 * a, 0.5]
+        block_lower, block_upper = [(GAP - 1) * d, (GAP - 1) * d, -0.5], [(counts[0] + GAP) * d, (counts[1] + GAP) * d, 0.5]
+    else:
+        depth = (counts[2] + 2 * GAP - 1) * d
+        lower, upper = [0.0, 0.0, 0.0], [6 * a, 3 * a, depth]
+        block_lower = [(GAP - 1) * d] * 3
+        block_upper = [(counts[0] + GAP) * d, (counts[1] + GAP) * d, (counts[2] + GAP) * d]
+    size = [u - lo for u, lo in zip(upper, lower)]
+    resolution = [max(20, round(s / (2 * d))) for s in size]
+    if dim == 2:
+        resolution[2] = 2
+    body = {"geometryFile": str(scene_dir / "box.obj"), "translation": [(u + lo) / 2 for u, lo in zip(upper, lower)],
+            "scale": size, "isDynamic": False, "isWall": True, "mapInvert": True, "mapThickness": 0.0,
+            "mapResolution": resolution}
+    # a map built before (SPlisHSPlasH writes it to Cache/ but in 2D never reads it back): its ``mapFile``
+    built = sorted((scene_dir / "Cache").glob(f"box_sb_vm_*_r{resolution[0]}_{resolution[1]}_{resolution[2]}_*.cdm"))
+    if built:
+        body["mapFile"] = str(built[0])
+    cfg = {
+        "Configuration": {"pause": False, "sim2D": dim == 2, "particleRadius": d / 2, "simulationMethod": 4,
+                          "gravitation": [0, -9.81, 0], "cflMethod": 1, "cflFactor": cfl_factor,
+                          "cflMaxTimeStepSize": 0.005, "boundaryHandlingMethod": 2, "stopAt": t_end,
+                          "enableVTKExport": False, "enablePartioExport": False, "enableStateExport": False,
+                          "DFSPH": {"minIterations": 2, "maxIterations": 100, "maxError": 0.01,
+                                    "maxIterationsV": 100, "maxErrorV": 0.1, "enableDivergenceSolver": True}},
+        "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 0}],
+        "RigidBodies": [body],
+        "FluidBlocks": [{"denseMode": 0, "start": block_lower, "end": block_upper}],
+    }
+    path = scene_dir / f"scene-cfl{cfl_factor:g}.json"
+    path.write_text(json.dumps(cfg, indent=1))
+    return path
+
+
+def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: float, scene_dir: Path,
+         out: Path) -> None:
+    """One run of the race's scene from rest to ``t_end`` (s): its record, one JSON line.
+
+    Every step the time-step callback records the step size and which bound set it (``cfl`` or the
+    absolute ``cflMinTimeStepSize`` / ``cflMaxTimeStepSize``), and the density and divergence
+    iterations of the step's DFSPH solves; every 1 ms of simulated time it reads the positions and
+    records (t, Z = (max x + d/2) / a, H = (max height within 2 d of the back wall + d/2) / 2a) over the
+    particles inside the box and the number outside it (``escaped``: at the end; ``escaped_max``: the
+    most at any sample). The seconds spent reading are measured and left out of ``wall_seconds``, and so
+    is the scene's loading (``setup_seconds``). The volume map is built, or read from the scene's
+    ``mapFile``, inside the first step: that step's seconds are ``first_step_seconds``, left out of
+    ``wall_seconds`` (the stepping a user waits for once the walls exist) and kept in
+    ``wall_with_first_step_seconds``."""
+    import numpy as np
+    import pysplishsplash as sph
+
+    path = race_scene(dim, counts, spacing, cfl_factor, t_end, scene_dir)
+    t0 = time.perf_counter()
+    base = sph.Exec.SimulatorBase()
+    base.init(useGui=False, sceneFile=str(path), outputDir=str(out / "output"))
+    record = {"steps": 0, "observe_seconds": 0.0, "samples": [], "bound_steps": {"cfl": 0, "min": 0, "max": 0},
+              "density_iterations": 0, "divergence_iterations": 0, "capped_solves": 0, "escaped_max": 0}
+    base.initSimulation()  # the scene's particles, the volume maps, the neighbour search
+    record["setup_seconds"] = time.perf_counter() - t0
+    sim = sph.Simulation.getCurrent()
+    bounds = (sim.getValueFloat(sph.Simulation.CFL_MIN_TIMESTEPSIZE), sim.getValueFloat(sph.Simulation.CFL_MAX_TIMESTEPSIZE))
+    record["min_step_bound"], record["max_step_bound"] = bounds
+    record["cfl_factor"] = sim.getValueFloat(sph.Simulation.CFL_FACTOR)
+    record["n_fluid"] = sim.getFluidModel(0).numActiveParticles()
+    box = [9 * PEER_A, 4 * PEER_A] if dim == 2 else [6 * PEER_A, 3 * PEER_A, (counts[2] + 2 * GAP - 1) * spacing]
+    next_sample = [0.0]
+
+    def observe(t):
+        s0 = time.perf_counter()
+        fluid = sim.getFluidModel(0)
+        x = np.array(fluid.getFieldBuffer("position"), copy=False)[:fluid.numActiveParticles()]
+        inside = np.all((x[:, :dim] >= 0.0) & (x[:, :dim] <= np.asarray(box)), axis=1)
+        record["escaped"] = int((~inside).sum())
+        record["escaped_max"] = max(record["escaped_max"], record["escaped"])
+        x = x[inside]
+        near = x[:, 0] < 2 * spacing
+        height = (x[near, 1].max() + spacing / 2) / (2 * PEER_A) if near.any() else 0.0
+        record["samples"].append([t, float((x[:, 0].max() + spacing / 2) / PEER_A), float(height)])
+        record["observe_seconds"] += time.perf_counter() - s0
+
+    def after_step():
+        record["steps"] += 1
+        if record["steps"] == 1:  # the boundary's volume map is loaded (or built) inside the first step
+            record["first_step_seconds"] = time.perf_counter() - t1
+        tm = sph.TimeManager.getCurrent()
+        dt, t = tm.getTimeStepSize(), tm.getTime()
+        key = "min" if dt <= bounds[0] * (1 + 1e-6) else "max" if dt >= bounds[1] * (1 - 1e-6) else "cfl"
+        record["bound_steps"][key] += 1
+        step = sim.getTimeStep()
+        its = step.getValueInt(sph.TimeStepDFSPH.SOLVER_ITERATIONS)
+        its_v = step.getValueInt(sph.TimeStepDFSPH.SOLVER_ITERATIONS_V)
+        record["density_iterations"] += its
+        record["divergence_iterations"] += its_v
+        record["capped_solves"] += (its >= 100) + (its_v >= 100)
+        if t >= next_sample[0]:
+            observe(t)
+            next_sample[0] += 1e-3 * math.sqrt(PEER_A / 0.05715)  # 1 ms at skelsph's scale
+
+    base.setTimeStepCB(after_step)
+    t1 = time.perf_counter()
+    base.runSimulation()
+    record["wall_with_first_step_seconds"] = time.perf_counter() - t1 - record["observe_seconds"]
+    record["wall_seconds"] = record["wall_with_first_step_seconds"] - record.get("first_step_seconds", 0.0)
+    base.cleanup()
+    print(json.dumps(record))
+
+
 def main() -> None:
+    if sys.argv[1] == "race":  # race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR
+        race(int(sys.argv[2]), [int(c) for c in sys.argv[3].split(",")], float(sys.argv[4]), float(sys.argv[5]),
+             float(sys.argv[6]), Path(sys.argv[7]), Path(sys.argv[8]))
+        return
     if sys.argv[1] == "tts":
         time_to_solution(int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]), Path(sys.argv[6]))
         return

@@ -232,29 +232,18 @@ def regressions(current: dict, previous: dict | None) -> list[dict]:
 
 # -------------------------------------------------------------------------------------- performance
 
-def saved_peer_rows(root: Path | None = None) -> list[dict]:
-    """The SPlisHSPlasH comparison from the newest saved pytest-benchmark run that has one timed in motion
-    (benchmarks/peers, ``--benchmark-autosave``): it needs the optional pysplishsplash, so the report
-    shows the last measurement, with its commit and date, rather than running it."""
-    root = Path(".benchmarks") if root is None else Path(root)  # pytest-benchmark's folder, where the report runs
-    files = sorted(root.glob("*/*.json"), key=lambda f: f.stat().st_mtime, reverse=True) if root.exists() else []
-    for f in files:
-        try:
-            data = json.loads(f.read_text())
-        except (OSError, ValueError):
-            continue
-        # only runs timed in motion (peer_time_start): older saved runs timed a few steps from rest
-        rows = [b for b in data.get("benchmarks", []) if "peer_time_start" in b.get("extra_info", {})]
-        if rows:
-            info = data.get("commit_info", {})
-            return [{"label": b["param"] if "param" in b else b["name"], "dimension": 2 if "2d" in b["name"] else 3,
-                     "threads": b["extra_info"]["threads"], "n_fluid": b["extra_info"]["peer_n_fluid"],
-                     "fluid_particle_steps_per_second": b["extra_info"]["peer_fluid_particle_steps_per_second"],
-                     "ours": b["extra_info"]["fluid_particle_steps_per_second"], "ours_n_fluid": b["extra_info"]["n_fluid"],
-                     "ratio": b["extra_info"]["ratio_vs_peer"],
-                     "rebuilds": b["extra_info"].get("list_rebuilds_per_step"), "commit": str(info.get("id", ""))[:12],
-                     "date": data.get("datetime", ""), "file": f.name} for b in rows]
-    return []
+def saved_race(path: Path | None = None) -> list[dict]:
+    """The fair race against SPlisHSPlasH (skelsph.studies.race) from its saved record
+    (``reports/race/race.json``, written by benchmarks/peers/race.py: it needs the optional
+    pysplishsplash, so the report shows the record, with its machine, commit and date, rather than
+    running it): one entry per scene and thread count with its rows and verdicts."""
+    from skelsph.studies import race
+
+    record = race.load(path)
+    return [{"scene": r["scene"], "threads": r["threads"], "machine": r["machine"],
+             "map_build": (r.get("map_build") or {}).get("seconds"),
+             "map_cached": (r.get("map_build") or {}).get("cached"), **race.summarise(r)}
+            for r in (record or {}).get("races", [])]
 
 
 def scaling_figure(perf: dict, out: Path) -> Path:
@@ -271,10 +260,6 @@ def scaling_figure(perf: dict, out: Path) -> Path:
             sel = sorted((r for r in rows if r["implementation"] == impl and r["threads"] == thr), key=lambda r: r["n_fluid"])
             ax.plot([r["n_fluid"] for r in sel], [r["fluid_particle_steps_per_second"] for r in sel], "o-",
                     label=f"{impl}, {thr} thread{'s' if thr > 1 else ''}")
-        for r in perf.get("peer_rows", []):
-            if r["dimension"] == dim:
-                ax.plot(r["n_fluid"], r["fluid_particle_steps_per_second"], "k*", ms=10,
-                        label=f"SPlisHSPlasH WCSPH, {r['threads']} thread(s), saved run, support 2 dx")
         ax.set_xscale("log")
         ax.set_yscale("log")
         from skelsph.studies.sweep import _formatter
@@ -469,7 +454,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
            "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "method_labels": METHOD_LABELS,
-           "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
+           "race": saved_race(), "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],
@@ -538,8 +523,6 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
         measured = measure_throughput()
         t = phase("throughput", t)
-    if measured is not None:
-        measured = {**measured, "peer_rows": saved_peer_rows()}
     page = build_report(runs_dir, out, tier, previous, measured, sweeps if sweeps is not None else default_sweeps(), movies,
                         history=history is not None)
     t = phase("page", t)  # figures, renders, movies and the HTML

@@ -1,0 +1,225 @@
+"""The fair race: skelsph's DFSPH against SPlisHSPlasH's DFSPH from rest to T = t sqrt(2 g / a) = 5 on
+the Martin & Moyce dam break, each side set up as its own users set it up, runs repeated and interleaved.
+
+    python benchmarks/peers/race.py [--scene 2d_50k] [--threads 2] [--repeats 3] [--peer-cfl 0.75,0.5]
+                                    [--out reports/race]
+    python benchmarks/peers/race.py --table reports/race/race.json      # the table again from the record
+
+Sides (each run in its own process, one at a time, in rounds that alternate which side goes first):
+  skelsph       dam_break_2d_dfsph at the scene's spacing (skelsph.studies.time_to_solution: numba, the
+                whole run as a user makes it; numba's compilation excluded by a warm-up run), its Courant
+                number 0.3 and tolerances 0.01 % (density) and 0.1 % (divergence).
+  SPlisHSPlasH  splishsplash_scene.race: the same column and box at metre scale (a = 1 m, so that none of
+                its absolute step bounds binds; its times are in its own seconds, t_end sqrt(1 m / a)),
+                Bender 2019 volume-map walls as its own dam-break scenes use, its DFSPH defaults (the same
+                tolerances), ``cflFactor`` 0.75 (dt = 0.75 * 0.4 d / |v|max: skelsph's Courant number) and
+                its own default 0.5. Its volume map is built once before the timed runs (SPlisHSPlasH
+                writes it to Cache/; the timed scenes name it as their ``mapFile``); the build is reported on its own,
+                the map's loading is the peer's first step, shown on its own and left out of its compared time.
+
+Validity and verdicts: skelsph.studies.race (at most 0.1 % of the particles lost, the front within the
+dam-break gates, both fronts scored by one function with the peer's times scaled to a = 0.05715 m; only
+valid runs in a median; a lead only where the ranges do not overlap). Every run reports its steps, which
+bound set its steps (the peer: every step from its own time manager; skelsph: its progress log's
+governing limit, every 20th step) and its solver iterations.
+
+Writes ``OUT/race.json`` (every run, machine, commit, date, versions) and ``OUT/table.md`` from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+SCRIPT = HERE / "splishsplash_scene.py"
+A = 0.05715  # m, Martin & Moyce's column width (skelsph's scale)
+PEER_A = 1.0  # m, splishsplash_scene.PEER_A
+T_END = {2: 0.2698, 3: 0.2159}  # s at a = A: T = 5 (2D), T = 4 (3D, as dam_break_3d_dfsph)
+
+
+def _counts(dim: int, spacing: float) -> list[int]:
+    """The column's particles per axis as skelsph's block fills a x 2a (x a) at ``spacing``."""
+    lengths = [A, 2 * A] if dim == 2 else [A, A, 2 * A]  # 3D: x, depth, height (skelsph's z is up)
+    n = [math.floor(length / spacing + 0.5) for length in lengths]
+    return n if dim == 2 else [n[0], n[2], n[1]]  # the peer's axes: x, height, depth
+
+
+def _peer_env(threads: int) -> dict:
+    import importlib.util
+
+    spec = importlib.util.find_spec("pysplishsplash")
+    if spec is None:
+        sys.exit("race.py: pysplishsplash is not installed (pip install pysplishsplash; an optional peer)")
+    libs = Path(spec.origin).parent / "pysplishsplash.libs"
+    preload = [str(p) for pattern in ("libGLdispatch-*.so*", "libGLX-*.so*") for p in sorted(libs.glob(pattern))]
+    return {**os.environ, "LD_PRELOAD": ":".join(preload), "OMP_NUM_THREADS": str(threads)}
+
+
+def _json_tail(stdout: str) -> dict:
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: Path, t_end: float | None = None) -> dict:
+    """One SPlisHSPlasH run: its record with the front scored by the suite's function."""
+    from skelsph.studies.time_to_solution import SCENES, peer_front_errors
+
+    dim, spacing = SCENES[scene]
+    scale = math.sqrt(PEER_A / A)  # Froude scaling: the peer's seconds per skelsph second
+    t_peer = (t_end if t_end is not None else T_END[dim]) * scale
+    counts = _counts(dim, spacing)
+    cmd = [sys.executable, str(SCRIPT), "race", str(dim), ",".join(map(str, counts)), repr(spacing * PEER_A / A),
+           repr(cfl_factor), repr(t_peer), str(scene_dir), str(out)]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, env=_peer_env(threads), capture_output=True, text=True, timeout=7200)
+    elapsed = time.perf_counter() - t0
+    if r.returncode != 0:
+        return {"side": "SPlisHSPlasH", "status": "error", "cfl_factor": cfl_factor, "error": r.stderr[-800:],
+                "process_seconds": elapsed}
+    rec = _json_tail(r.stdout)
+    samples = [[t / scale, z, h] for t, z, h in rec.pop("samples")]
+    rec.update(side="SPlisHSPlasH", status="ok", cfl_factor=cfl_factor, courant=0.4 * cfl_factor,
+               process_seconds=elapsed, t_end_peer=t_peer, **(peer_front_errors(scene, samples) if t_end is None else {}))
+    rec["escaped_share"] = rec.get("escaped", 0) / rec["n_fluid"]
+    rec["density_iterations_per_step"] = rec["density_iterations"] / max(rec["steps"], 1)
+    rec["divergence_iterations_per_step"] = rec["divergence_iterations"] / max(rec["steps"], 1)
+    return rec
+
+
+OURS = """
+import json, sys
+from pathlib import Path
+from skelsph.studies.time_to_solution import time_to_solution
+print(json.dumps(time_to_solution("dfsph", sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]))))
+"""
+
+
+def skelsph_run(scene: str, threads: int, out: Path) -> dict:
+    """One skelsph run: time_to_solution's record, its front re-scored by the peer's function."""
+    from skelsph.studies.time_to_solution import peer_front_errors
+
+    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", OURS, scene, str(threads), str(out)], env=env, capture_output=True,
+                       text=True, timeout=7200, cwd=ROOT)
+    elapsed = time.perf_counter() - t0
+    if r.returncode != 0:
+        return {"side": "skelsph", "status": "error", "error": r.stderr[-800:], "process_seconds": elapsed}
+    rec = _json_tail(r.stdout)
+    run = out / f"dfsph-{scene}-{threads}t"
+    result = json.loads((run / "metrics.json").read_text())
+    obs = json.loads((run / "observations.json").read_text())
+    samples = [[o["t"], o["Z"], o["H"]] for o in obs if "Z" in o]
+    progress = [json.loads(line) for line in (run / "progress.jsonl").open()]
+    limits: dict[str, int] = {}
+    for p in progress:
+        if p.get("limit"):
+            limits[p["limit"]] = limits.get(p["limit"], 0) + 1
+    solver = rec.get("pressure_solver") or {}
+    rec.update(side="skelsph", status="ok", courant=0.3, process_seconds=elapsed, limit_samples=limits,
+               escaped=int(result.get("wall_crossings", 0)), **peer_front_errors(scene, samples))
+    rec["escaped_share"] = rec["escaped"] / rec["n_fluid"]
+    for name in ("density_iterations_per_step", "divergence_iterations_per_step"):
+        rec[name] = solver.get(name)
+    return rec
+
+
+def _machine() -> dict:
+    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else platform.processor()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True,
+                           cwd=ROOT).stdout.strip()
+    versions = {}
+    for mod in ("numba", "numpy", "pysplishsplash"):
+        try:
+            from importlib.metadata import version
+
+            versions[mod] = version(mod)
+        except Exception:  # noqa: BLE001 - a missing package is recorded as missing
+            versions[mod] = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "versions": versions,
+            "commit": commit + ("+dirty" if dirty else ""),
+            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Path) -> dict:
+    from skelsph.studies.race import table, valid
+    from skelsph.studies.time_to_solution import SCENES
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "race.json"
+    record = json.loads(path.read_text()) if path.exists() else {"races": []}
+    race = {"scene": scene, "dim": SCENES[scene][0], "threads": threads, "repeats": repeats, "machine": _machine(),
+            "peer_counts": _counts(*SCENES[scene]), "runs": [], "map_build": None}
+    record["races"] = [r for r in record["races"] if (r["scene"], r["threads"]) != (scene, threads)] + [race]
+    work = out / "work" / f"{scene}-{threads}t"
+    scene_dir = work / "peer-scene"
+
+    def save():
+        path.write_text(json.dumps(record, indent=1))
+        (out / "table.md").write_text(table(record))
+
+    # the peer's volume map: a run of a few steps builds it into scene_dir/Cache; the timed runs' scenes
+    # name it as their mapFile (in 2D SPlisHSPlasH would otherwise build it again in every run)
+    t0 = time.perf_counter()
+    prep = peer_run(scene, peer_cfls[0], threads, scene_dir, work / "peer-map", t_end=1e-4)
+    race["map_build"] = {"seconds": time.perf_counter() - t0, "status": prep["status"],
+                         "first_step_seconds": prep.get("first_step_seconds"), "cached": True}
+    save()
+    if prep["status"] != "ok":
+        sys.exit(f"race.py: SPlisHSPlasH could not build its scene's volume map: {prep['error']}")
+    sides = [("skelsph", None)] + [("SPlisHSPlasH", c) for c in peer_cfls]
+    for i in range(repeats):
+        order = sides if i % 2 == 0 else sides[::-1]
+        for side, cfl in order:
+            run_dir = work / f"{side}-{cfl}-{i}"
+            rec = skelsph_run(scene, threads, run_dir) if cfl is None else peer_run(scene, cfl, threads, scene_dir, run_dir)
+            rec.update(round=i, config=_label(rec))
+            rec["valid"] = valid(rec)
+            race["runs"].append(rec)
+            print(f"[race {scene} {threads}t round {i}] {rec['config']}: {rec.get('wall_seconds', float('nan')):.1f} s, "
+                  f"valid {rec['valid']}", flush=True)
+            save()
+    return record
+
+
+def _label(rec: dict) -> str:
+    if rec["side"] == "skelsph":
+        return "skelsph DFSPH (Courant 0.3)"
+    return f"SPlisHSPlasH DFSPH (cflFactor {rec.get('cfl_factor', '?')}: Courant {0.4 * rec.get('cfl_factor', math.nan):.2f})"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="2d_50k")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--peer-cfl", default="0.75,0.5")
+    ap.add_argument("--out", type=Path, default=ROOT / "reports" / "race")
+    ap.add_argument("--table", type=Path, help="write table.md beside this race.json and stop")
+    args = ap.parse_args()
+    if args.table:
+        from skelsph.studies.race import table
+
+        (args.table.parent / "table.md").write_text(table(json.loads(args.table.read_text())))
+        return
+    from skelsph.studies.time_to_solution import SCENES
+
+    if args.scene not in SCENES:
+        sys.exit(f"race.py: --scene {args.scene!r} is not a scene (known: {', '.join(SCENES)})")
+    race(args.scene, args.threads, args.repeats, [float(c) for c in args.peer_cfl.split(",")], args.out)
+
+
+if __name__ == "__main__":
+    main()

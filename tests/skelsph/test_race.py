@@ -1,0 +1,48 @@
+"""The fair race's rules (skelsph.studies.race): a broken or wrong run never enters a ratio, and a lead
+is claimed only where the ranges of repeated runs do not overlap."""
+
+from skelsph.studies.race import summarise, table, valid
+
+
+def _run(side, config, wall, escaped=0, n=50_000, gates=True, status="ok", rnd=0):
+    return {"side": side, "config": config, "wall_seconds": wall, "escaped": escaped, "escaped_share": escaped / n,
+            "n_fluid": n, "front_gates_passed": gates, "status": status, "round": rnd, "steps": 3000,
+            "bound_steps": {"cfl": 2990, "min": 0, "max": 10}}
+
+
+def _race(runs):
+    return {"scene": "2d_50k", "threads": 2, "runs": runs, "map_build": {"seconds": 100.0},
+            "machine": {"cpu": "cpu", "cores": 2, "commit": "abc", "date": "d", "versions": {}}}
+
+
+def test_a_run_that_loses_particles_or_misses_the_front_is_invalid():
+    assert valid(_run("p", "peer", 1.0, escaped=50))  # 0.1 % of 50 000: allowed
+    assert not valid(_run("p", "peer", 1.0, escaped=51))
+    assert not valid(_run("p", "peer", 1.0, gates=False))
+    assert not valid(_run("p", "peer", 1.0, status="error"))
+
+
+def test_an_invalid_run_never_enters_a_median():
+    ours = [_run("skelsph", "ours", w, rnd=i) for i, w in enumerate((200, 210, 220))]
+    peer = [_run("SPlisHSPlasH", "peer", w, rnd=i) for i, w in enumerate((500, 520, 540))]
+    peer.append(_run("SPlisHSPlasH", "peer", 50, escaped=1300, rnd=3))  # a broken run, ten times faster
+    s = summarise(_race(ours + peer))
+    row = next(r for r in s["rows"] if r["config"] == "peer")
+    assert (row["valid"], row["runs"], row["median"], row["min"]) == (3, 4, 520, 500)
+    assert s["verdicts"][0]["verdict"] == "skelsph leads" and abs(s["verdicts"][0]["ratio"] - 210 / 520) < 1e-12
+    assert s["invalid"][0]["escaped"] == 1300 and "invalid, in no median" in table({"races": [_race(ours + peer)]})
+
+
+def test_overlapping_ranges_are_parity_within_noise():
+    ours = [_run("skelsph", "ours", w) for w in (40, 47, 56)]
+    peer = [_run("SPlisHSPlasH", "peer", w) for w in (50, 57, 60)]
+    assert summarise(_race(ours + peer))["verdicts"][0]["verdict"] == "parity within noise"
+    slower = [_run("skelsph", "ours", w) for w in (61, 62, 63)]
+    assert summarise(_race(slower + peer))["verdicts"][0]["verdict"] == "SPlisHSPlasH leads"
+
+
+def test_no_valid_run_on_a_side_gives_no_ratio():
+    ours = [_run("skelsph", "ours", 200)]
+    peer = [_run("SPlisHSPlasH", "peer", 100, escaped=5000)]
+    s = summarise(_race(ours + peer))
+    assert "ratio" not in s["verdicts"][0] and "no valid runs" in s["verdicts"][0]["verdict"]

@@ -35,3 +35,18 @@ def test_the_readme_is_a_front_page_not_a_log():
     assert not re.search(r"\b\d{1,2}:\d{2}( UTC)?\b", text), "a time of day"
     hashes = [w for w in re.findall(r"\b[0-9a-f]{7,40}\b", text) if re.search(r"\d", w) and re.search(r"[a-f]", w)]
     assert not hashes, hashes
+
+
+def test_the_metadata_names_the_one_version_and_the_package_is_typed():
+    """CITATION.cff cites the version skelsph/__init__.py defines; the wheel ships py.typed."""
+    import tomllib
+
+    import skelsph
+
+    root = Path(__file__).resolve().parents[1]
+    cff = (root / "CITATION.cff").read_text()
+    assert f'version: "{skelsph.__version__}"' in cff
+    project = tomllib.loads((root / "pyproject.toml").read_text())
+    assert "py.typed" in project["tool"]["setuptools"]["package-data"]["skelsph"]
+    assert (root / "skelsph" / "py.typed").exists()
+    assert {"keywords", "classifiers", "authors"} <= set(project["project"])

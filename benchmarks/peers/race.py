@@ -218,7 +218,7 @@ def main() -> None:
 
     if args.scene not in SCENES:
         sys.exit(f"race.py: --scene {args.scene!r} is not a scene (known: {', '.join(SCENES)})")
-    race(args.scene, args.threads, args.repeats, [float(c) for c in args.peer_cfl.split(",")], args.out)
+    race(args.scene, args.threads, args.repeats, [float(c) for c in args.peer_cfl.split(",")], args.out.resolve())
 
 
 if __name__ == "__main__":

@@ -6,9 +6,10 @@ the Martin & Moyce dam break, each side set up as its own users set it up, runs 
     python benchmarks/peers/race.py --table reports/race/race.json      # the table again from the record
 
 Sides (each run in its own process, one at a time, in rounds that alternate which side goes first):
-  skelsph       dam_break_2d_dfsph at the scene's spacing (skelsph.studies.time_to_solution: numba, the
-                whole run as a user makes it; numba's compilation excluded by a warm-up run), its Courant
-                number 0.3 and tolerances 0.01 % (density) and 0.1 % (divergence).
+  skelsph       dam_break_2d_dfsph / dam_break_3d_dfsph at the scene's spacing (time_to_solution: numba,
+                the whole run as a user makes it; numba's compilation excluded by a warm-up run), its
+                Courant number 0.3 and tolerances 0.01 % (density) and 0.1 % (divergence); in 3D its depth
+                walled on both sides (WALLED_DEPTH) as the peer's, to T = 4 as its case.
   SPlisHSPlasH  splishsplash_scene.race: the same column and box at metre scale (a = 1 m, so that none of
                 its absolute step bounds binds; its times are in its own seconds, t_end sqrt(1 m / a)),
                 Bender 2019 volume-map walls as its own dam-break scenes use, its DFSPH defaults (the same
@@ -100,18 +101,24 @@ OURS = """
 import json, sys
 from pathlib import Path
 from skelsph.studies.time_to_solution import time_to_solution
-print(json.dumps(time_to_solution("dfsph", sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]))))
+print(json.dumps(time_to_solution("dfsph", sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), json.loads(sys.argv[4]))))
 """
+# 3D: dam_break_3d_dfsph's depth walled on both sides (its case keeps it periodic), as the peer's box
+WALLED_DEPTH = {"domain.periodic": [False, False, False], "domain.lower": [-0.03, -0.03, -0.03],
+                "domain.upper": [0.4, A + 0.03, 0.2], "boundary.walls": ["x-", "z-", "y-", "y+"]}
 
 
 def skelsph_run(scene: str, threads: int, out: Path) -> dict:
     """One skelsph run: time_to_solution's record, its front re-scored by the peer's function."""
     from skelsph.studies.time_to_solution import peer_front_errors
 
+    from skelsph.studies.time_to_solution import SCENES
+
+    overrides = WALLED_DEPTH if SCENES[scene][0] == 3 else {}
     env = {**os.environ, "NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads)}
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", OURS, scene, str(threads), str(out)], env=env, capture_output=True,
-                       text=True, timeout=7200, cwd=ROOT)
+    r = subprocess.run([sys.executable, "-c", OURS, scene, str(threads), str(out), json.dumps(overrides)], env=env,
+                       capture_output=True, text=True, timeout=7200, cwd=ROOT)
     elapsed = time.perf_counter() - t0
     if r.returncode != 0:
         return {"side": "skelsph", "status": "error", "error": r.stderr[-800:], "process_seconds": elapsed}
@@ -126,7 +133,7 @@ def skelsph_run(scene: str, threads: int, out: Path) -> dict:
         if p.get("limit"):
             limits[p["limit"]] = limits.get(p["limit"], 0) + 1
     solver = rec.get("pressure_solver") or {}
-    rec.update(side="skelsph", status="ok", courant=0.3, process_seconds=elapsed, limit_samples=limits,
+    rec.update(side="skelsph", status="ok", courant=0.3, process_seconds=elapsed, limit_samples=limits, overrides=overrides,
                escaped=int(result.get("wall_crossings", 0)), **peer_front_errors(scene, samples))
     rec["escaped_share"] = rec["escaped"] / rec["n_fluid"]
     for name in ("density_iterations_per_step", "divergence_iterations_per_step"):

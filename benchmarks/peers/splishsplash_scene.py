@@ -1,6 +1,10 @@
-"""Run SPlisHSPlasH (PyPI ``pysplishsplash``) WCSPH on the skelsph dam-break scene and time a window of
-its steps in motion, or run WCSPH or DFSPH from rest to T = 5 (time to solution).
+"""Run SPlisHSPlasH (PyPI ``pysplishsplash``) on the skelsph dam-break scene: the fair race's scene
+(``race``: as its own users set one up; benchmarks/peers/race.py runs it against skelsph), or the older
+set-ups kept for the per-step window and time-to-solution benchmarks (skelsph's scale a = 0.05715 m,
+where its absolute cflMinTimeStepSize binds, Akinci 2012 single-layer walls, a fixed WCSPH step): their
+figures are not a comparison its users would accept, and the page no longer shows them.
 
+    python splishsplash_scene.py race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR
     python splishsplash_scene.py DIM SPACING START_STEPS WINDOW_STEPS OUT_DIR
     python splishsplash_scene.py tts DIM SPACING METHOD T_END OUT_DIR      # METHOD: wcsph | dfsph
 

@@ -46,3 +46,24 @@ def test_no_valid_run_on_a_side_gives_no_ratio():
     peer = [_run("SPlisHSPlasH", "peer", 100, escaped=5000)]
     s = summarise(_race(ours + peer))
     assert "ratio" not in s["verdicts"][0] and "no valid runs" in s["verdicts"][0]["verdict"]
+
+
+def test_the_page_shows_the_saved_race_with_its_verdicts(tmp_path):
+    """The report's race section renders from a saved record: every configuration, the invalid run named."""
+    import json
+    from pathlib import Path
+
+    from jinja2 import Environment
+
+    from skelsph.report.page import _fmt, saved_race
+
+    ours = [_run("skelsph", "ours", w) for w in (200, 210, 220)]
+    peer = [_run("SPlisHSPlasH", "peer", w) for w in (500, 520)] + [_run("SPlisHSPlasH", "peer", 50, escaped=1300)]
+    (tmp_path / "race.json").write_text(json.dumps({"races": [_race(ours + peer)]}))
+    template = (Path(__file__).resolve().parents[2] / "skelsph/report/templates/report.html.j2").read_text()
+    block = template[template.index("<h3>The fair race"):template.index("<h3>What the control costs</h3>")]
+    env = Environment(autoescape=True)
+    env.filters["fmt"] = _fmt
+    html = env.from_string(block).render(race=saved_race(tmp_path / "race.json"))
+    assert "skelsph leads" in html and "invalid, in no median" in html and "2 of 3" in html
+    assert "No saved race" in env.from_string(block).render(race=saved_race(tmp_path / "missing.json"))

@@ -89,6 +89,7 @@ def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: 
                 "process_seconds": elapsed}
     rec = _json_tail(r.stdout)
     samples = [[t / scale, z, h] for t, z, h in rec.pop("samples")]
+    rec["samples"] = [[round(t, 6), round(z, 4), round(h, 4)] for t, z, h in samples]  # (t s at a = A, Z, H)
     rec.update(side="SPlisHSPlasH", status="ok", cfl_factor=cfl_factor, courant=0.4 * cfl_factor,
                process_seconds=elapsed, t_end_peer=t_peer, **(peer_front_errors(scene, samples) if t_end is None else {}))
     rec["escaped_share"] = rec.get("escaped", 0) / rec["n_fluid"]

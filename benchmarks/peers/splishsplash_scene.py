@@ -145,6 +145,7 @@ def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: P
 
 
 GAP = float(__import__("os").environ.get("RACE_GAP", "1.5"))  # spacings between a wall and the first particle
+MAP_CELL = float(__import__("os").environ.get("RACE_MAP_CELL", "1"))  # the volume map's cell, in spacings
 PEER_A = 1.0  # m: the race's column width, SPlisHSPlasH's own scenes' scale (its absolute step bounds do not bind)
 
 
@@ -158,8 +159,9 @@ def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t
     PEER_A scale) GAP d from the walls: SPlisHSPlasH's denseMode 0 places particles from the block's corner
     plus one diameter, so the block runs from (GAP - 1) d to (n + GAP) d.
     The box: 2D 9a x 4a (skelsph's container); 3D 6a long, 3a high, the block's depth plus GAP - 1 d on
-    each side deep (walled on both sides). The map's cells are one support radius (4 particle radii; its
-    DamBreakModel.json: 4 m / 40 at r = 0.025 m) along x and y; in 2D two across z, so that a node plane
+    each side deep (walled on both sides). The map's cells are MAP_CELL spacings along x and y, half the
+    support radius its DamBreakModel.json uses (4 m / 40 at r = 0.025 m): at a whole support radius the
+    2D column at 50k particles blew up against the walls. In 2D two cells across z, so that a node plane
     lies at z = 0 where the map is read. Scenes of every ``cfl_factor`` share ``scene_dir`` and its map:
     SPlisHSPlasH writes a map it builds to ``scene_dir/Cache``; a scene written after that names it as its
     ``mapFile`` (its scene format's key for a prepared map), so the map is built once per geometry."""
@@ -175,7 +177,7 @@ def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t
         block_lower = [(GAP - 1) * d] * 3
         block_upper = [(counts[0] + GAP) * d, (counts[1] + GAP) * d, (counts[2] + GAP) * d]
     size = [u - lo for u, lo in zip(upper, lower)]
-    resolution = [max(20, round(s / (2 * d))) for s in size]
+    resolution = [max(20, round(s / (MAP_CELL * d))) for s in size]
     if dim == 2:
         resolution[2] = 2
     body = {"geometryFile": str(scene_dir / "box.obj"), "translation": [(u + lo) / 2 for u, lo in zip(upper, lower)],
@@ -231,6 +233,7 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
     record["min_step_bound"], record["max_step_bound"] = bounds
     record["cfl_factor"] = sim.getValueFloat(sph.Simulation.CFL_FACTOR)
     record["n_fluid"] = sim.getFluidModel(0).numActiveParticles()
+    record["map_cell_spacings"] = MAP_CELL
     box = [9 * PEER_A, 4 * PEER_A] if dim == 2 else [6 * PEER_A, 3 * PEER_A, (counts[2] + 2 * GAP - 1) * spacing]
     next_sample = [0.0]
 

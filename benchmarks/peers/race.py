@@ -52,7 +52,9 @@ T_END = {2: 0.2698, 3: 0.2159}  # s at a = A: T = 5 (2D), T = 4 (3D, as dam_brea
 def _counts(dim: int, spacing: float) -> list[int]:
     """The column's particles per axis as skelsph's block fills a x 2a (x a) at ``spacing``."""
     lengths = [A, 2 * A] if dim == 2 else [A, A, 2 * A]  # 3D: x, depth, height (skelsph's z is up)
-    n = [math.floor(length / spacing + 0.5) for length in lengths]
+    import numpy as np
+
+    n = [int(c) for c in np.round(np.asarray(lengths) / spacing)]  # as skelsph.build.lattice counts its cells
     return n if dim == 2 else [n[0], n[2], n[1]]  # the peer's axes: x, height, depth
 
 

@@ -58,7 +58,9 @@ def _counts(dim: int, spacing: float) -> list[int]:
     return n if dim == 2 else [n[0], n[2], n[1]]  # the peer's axes: x, height, depth
 
 
-def _peer_env(threads: int) -> dict:
+def peer_env(threads: int) -> dict:
+    """The environment a pysplishsplash process needs: its bundled GL libraries preloaded (its wheel
+    cannot be imported without them), ``threads`` OpenMP threads."""
     import importlib.util
 
     spec = importlib.util.find_spec("pysplishsplash")
@@ -84,7 +86,7 @@ def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: 
     cmd = [sys.executable, str(SCRIPT), "race", str(dim), ",".join(map(str, counts)), repr(spacing * PEER_A / A),
            repr(cfl_factor), repr(t_peer), str(scene_dir), str(out)]
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, env=_peer_env(threads), capture_output=True, text=True, timeout=7200)
+    r = subprocess.run(cmd, env=peer_env(threads), capture_output=True, text=True, timeout=7200)
     elapsed = time.perf_counter() - t0
     if r.returncode != 0:
         return {"side": "SPlisHSPlasH", "status": "error", "cfl_factor": cfl_factor, "error": r.stderr[-800:],

@@ -73,20 +73,13 @@ def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
     if dim == 2:
         box_lower[2], box_upper[2] = -0.5, 0.5
     centre = [(u + l) / 2 for u, l in zip(box_upper, box_lower)]
-    body = {"geometryFile": str(scene_dir / "box.obj"), "translation": [(u + lo) / 2 for u, lo in zip(upper, lower)],
-            "scale": size, "isDynamic": False, "isWall": True, "mapInvert": True, "mapThickness": 0.0,
-            "mapResolution": resolution}
-    # a map built before (SPlisHSPlasH writes it to Cache/ but in 2D never reads it back): its ``mapFile``
-    built = sorted((scene_dir / "Cache").glob(f"box_sb_vm_*_r{resolution[0]}_{resolution[1]}_{resolution[2]}_*.cdm"))
-    if built:
-        body["mapFile"] = str(built[0])
     cfg = {
         "Configuration": {"pause": False, "sim2D": dim == 2, "particleRadius": spacing / 2, "simulationMethod": 0,
                           "gravitation": [0, -9.81, 0], "cflMethod": 0, "timeStepSize": DT,
                           "stopAt": steps * DT * (1 - 1e-6), "boundaryHandlingMethod": 0,
                           "enableVTKExport": False, "enablePartioExport": False, "enableStateExport": False},
         "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 0, "stiffness": 50000, "exponent": 7}],
-        "RigidBodies": [{"geometryFile": str(scene_dir / "box.obj"), "translation": centre,
+        "RigidBodies": [{"geometryFile": str(out / "box.obj"), "translation": centre,
                          "scale": [u - l for u, l in zip(box_upper, box_lower)], "isDynamic": False, "isWall": True,
                          "mapInvert": True, "mapThickness": 0.0, "mapResolution": [20, 20, 20], "samplingMode": 1}],
         "FluidBlocks": [{"denseMode": 0, "start": [spacing / 2, spacing / 2, -depth / 2 + spacing / 2 if dim == 3 else -0.5],
@@ -97,8 +90,22 @@ def scene(dim: int, spacing: float, steps: int, out: Path) -> Path:
     return path
 
 
-def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: Path) -> None:
+def front_sample(fluid, box: list[float], spacing: float, a: float) -> tuple[int, float, float]:
+    """skelsph's dam-break observables of the peer's fluid model: (particles outside the box [0, box],
+    front Z = (max x + d/2) / a, residual height H = (max height within 2 d of the back wall + d/2) / 2a),
+    the front and height over the particles inside the box."""
     import numpy as np
+
+    x = np.array(fluid.getFieldBuffer("position"), copy=False)[:fluid.numActiveParticles()]
+    dim = len(box)
+    inside = np.all((x[:, :dim] >= 0.0) & (x[:, :dim] <= np.asarray(box)), axis=1)
+    x = x[inside]
+    near = x[:, 0] < 2 * spacing
+    height = (x[near, 1].max() + spacing / 2) / (2 * a) if near.any() else 0.0
+    return int((~inside).sum()), float((x[:, 0].max() + spacing / 2) / a), float(height)
+
+
+def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: Path) -> None:
     import pysplishsplash as sph
 
     path = scene(dim, spacing, 1, out)
@@ -118,20 +125,13 @@ def time_to_solution(dim: int, spacing: float, method: str, t_end: float, out: P
 
     def observe(t):
         t0 = time.perf_counter()
-        fluid = sph.Simulation.getCurrent().getFluidModel(0)
-        x = np.array(fluid.getFieldBuffer("position"), copy=False)[:fluid.numActiveParticles()]
-        inside = (x[:, 0] >= 0.0) & (x[:, 0] <= 9 * A) & (x[:, 1] >= 0.0) & (x[:, 1] <= 4 * A)
-        record["outside"] = max(record.get("outside", 0), int((~inside).sum()))  # particles out of the box
-        x = x[inside]
-        near = x[:, 0] < 2 * spacing
-        height = (x[near, 1].max() + spacing / 2) / (2 * A) if near.any() else 0.0
-        record["samples"].append([t, float((x[:, 0].max() + spacing / 2) / A), float(height)])
+        outside, z, h = front_sample(sph.Simulation.getCurrent().getFluidModel(0), [9 * A, 4 * A], spacing, A)
+        record["outside"] = max(record.get("outside", 0), outside)  # particles out of the box
+        record["samples"].append([t, z, h])
         record["observe_seconds"] += time.perf_counter() - t0
 
     def after_step():
         record["steps"] += 1
-        if record["steps"] == 1:  # the boundary's volume map is loaded (or built) inside the first step
-            record["first_step_seconds"] = time.perf_counter() - t1
         t = sph.TimeManager.getCurrent().getTime()
         if t >= next_sample[0]:
             observe(t)
@@ -158,8 +158,8 @@ def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t
     The fluid block holds ``counts`` particles per axis (x, height[, depth]) at ``spacing`` (m, here at
     PEER_A scale) GAP d from the walls: SPlisHSPlasH's denseMode 0 places particles from the block's corner
     plus one diameter, so the block runs from (GAP - 1) d to (n + GAP) d.
-    The box: 2D 9a x 4a (skelsph's container); 3D 6a long, 3a high, the block's depth plus GAP - 1 d on
-    each side deep (walled on both sides). The map's cells are MAP_CELL spacings along x and y, half the
+    The box: 2D 9a x 4a (skelsph's container); 3D 6a long, 3a high and deep enough that the particle
+    centres lie GAP d from both side walls, as from the floor and the back wall. The map's cells are MAP_CELL spacings along x and y, half the
     support radius its DamBreakModel.json uses (4 m / 40 at r = 0.025 m): at a whole support radius the
     2D column at 50k particles blew up against the walls. In 2D two cells across z, so that a node plane
     lies at z = 0 where the map is read. Scenes of every ``cfl_factor`` share ``scene_dir`` and its map:
@@ -217,7 +217,6 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
     ``mapFile``, inside the first step: that step's seconds are ``first_step_seconds``, left out of
     ``wall_seconds`` (the stepping a user waits for once the walls exist) and kept in
     ``wall_with_first_step_seconds``."""
-    import numpy as np
     import pysplishsplash as sph
 
     path = race_scene(dim, counts, spacing, cfl_factor, t_end, scene_dir)
@@ -239,15 +238,9 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
 
     def observe(t):
         s0 = time.perf_counter()
-        fluid = sim.getFluidModel(0)
-        x = np.array(fluid.getFieldBuffer("position"), copy=False)[:fluid.numActiveParticles()]
-        inside = np.all((x[:, :dim] >= 0.0) & (x[:, :dim] <= np.asarray(box)), axis=1)
-        record["escaped"] = int((~inside).sum())
+        record["escaped"], z, h = front_sample(sim.getFluidModel(0), box, spacing, PEER_A)
         record["escaped_max"] = max(record["escaped_max"], record["escaped"])
-        x = x[inside]
-        near = x[:, 0] < 2 * spacing
-        height = (x[near, 1].max() + spacing / 2) / (2 * PEER_A) if near.any() else 0.0
-        record["samples"].append([t, float((x[:, 0].max() + spacing / 2) / PEER_A), float(height)])
+        record["samples"].append([t, z, h])
         record["observe_seconds"] += time.perf_counter() - s0
 
     def after_step():
@@ -266,7 +259,7 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
         record["capped_solves"] += (its >= 100) + (its_v >= 100)
         if t >= next_sample[0]:
             observe(t)
-            next_sample[0] += 1e-3 * math.sqrt(PEER_A / 0.05715)  # 1 ms at skelsph's scale
+            next_sample[0] += 1e-3 * math.sqrt(PEER_A / A)  # 1 ms at skelsph's scale (Froude)
 
     base.setTimeStepCB(after_step)
     t1 = time.perf_counter()

@@ -32,6 +32,7 @@ import numba
 import pytest
 
 from moving import A, front, moving_sim, t_start
+from race import peer_env as _peer_env  # benchmarks/peers/race.py
 
 SCENES = {"2d_50k": (2, "dam_break_2d", A / 158.75), "3d_30k": (3, "dam_break_3d", A / 24.6)}
 SCRIPT = Path(__file__).with_name("splishsplash_scene.py")
@@ -41,10 +42,6 @@ SPEC = importlib.util.find_spec("pysplishsplash")  # finds the extension module 
 pytestmark = pytest.mark.skipif(SPEC is None, reason="pysplishsplash is not installed (optional peer: pip install pysplishsplash)")
 
 
-def _peer_env(threads: int) -> dict:
-    libs = Path(SPEC.origin).parent / "pysplishsplash.libs"
-    preload = [str(p) for pattern in ("libGLdispatch-*.so*", "libGLX-*.so*") for p in sorted(libs.glob(pattern))]
-    return {**os.environ, "LD_PRELOAD": ":".join(preload), "OMP_NUM_THREADS": str(threads)}
 
 
 def _peer_run(dim: int, spacing: float, threads: int, out: Path) -> dict:

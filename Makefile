@@ -27,8 +27,7 @@ test: lint
 	$(BIN)/python -m pytest -n auto --durations=30
 
 docs: $(STAMP)
-	$(BIN)/python docs/gen_reference.py
-	$(BIN)/mkdocs build --strict --quiet
+	$(BIN)/mkdocs build --strict --quiet  # its hook (docs/hooks.py) writes the generated pages
 
 clean:
 	rm -rf $(VENV) reports/latest

@@ -56,7 +56,7 @@ SPACING_10K = {"sphere_keyframe_2d": 0.0070898 / 4, "sphere_keyframe_3d": 0.0134
 
 # A finding, kept visible: in the 2D sphere keyframe the fit's control radii are 17-88 spacings, so every
 # fluid particle lies in ~7.7 skeletal supports (77k control pairs at 10k fluid, against ~125k SPH half
-# pairs): the compiled control takes 0.24 of a step there (measured 2026-12-15, 2 threads), while the 3D
+# pairs): the compiled control takes 0.24 of a step there (2 threads), while the 3D
 # sphere's (4.5-20 spacings) takes 0.13.
 WIDE_SUPPORTS = pytest.mark.xfail(reason="finding: 2D sphere supports of 17-88 spacings cost ~0.24 of a step", strict=False)
 

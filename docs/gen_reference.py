@@ -1,5 +1,6 @@
-"""Generate docs/cases.md (every case key, from the schema) and docs/metrics.md (every metric, from the
-validators' glossary) before `mkdocs build` (Makefile: make docs)."""
+"""Generate docs/cases.md (every case key, from the schema), docs/metrics.md (every metric, from the
+validators' glossary) and docs/cli.md (every command, from the parser). `mkdocs build` runs this through
+its hook (docs/hooks.py), so a plain build of a fresh clone works; `python docs/gen_reference.py` too."""
 
 from __future__ import annotations
 
@@ -66,7 +67,40 @@ def metrics_page() -> str:
     return "\n".join(out) + "\n"
 
 
+def cli_page() -> str:
+    """Every subcommand's --help, as argparse prints it (100 columns)."""
+    import os
+
+    from skelsph.cli import build_parser
+
+    os.environ["COLUMNS"] = "100"
+    parser = build_parser()
+    commands = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    helps = {a.dest: a.help for a in commands._choices_actions}
+    out = ["# Command line", "", "`skelsph COMMAND --help` prints the same. Generated from the parser (`skelsph/cli.py`).",
+           "Exit codes: 0 passed, 1 a case failed its gates, 2 bad input or a missing extra (nothing is written),",
+           "3 a run went wrong (failure.json and the last good state are in its directory), 130 interrupted",
+           "(a checkpoint is written; `skelsph run --resume DIR` continues).", "",
+           "| command | what it does |", "|---|---|"]
+    out += [f"| [`{name}`](#{name}) | {cell(helps.get(name, ''))} |" for name in commands.choices]
+    for name, sub in commands.choices.items():
+        out += ["", f"## {name}", "", "```text", sub.format_help().rstrip(), "```"]
+    return "\n".join(out) + "\n"
+
+
+PAGES = {"cases.md": cases_page, "metrics.md": metrics_page, "cli.md": cli_page}
+
+
+def write_pages() -> list[str]:
+    """Write every generated page that changed (an unchanged one keeps its time: `mkdocs serve` watches)."""
+    written = []
+    for name, page in PAGES.items():
+        text, path = page(), HERE / name
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+            written.append(name)
+    return written
+
+
 if __name__ == "__main__":
-    (HERE / "cases.md").write_text(cases_page())
-    (HERE / "metrics.md").write_text(metrics_page())
-    print("wrote docs/cases.md, docs/metrics.md")
+    print("wrote", ", ".join(f"docs/{n}" for n in write_pages()) or "nothing (every page is current)")

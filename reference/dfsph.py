@@ -2,10 +2,9 @@
 
 Bender & Koschier 2015 (Proc. SCA, doi:10.1145/2786784.2786796) and 2017 (IEEE TVCG 23(3):1193,
 doi:10.1109/TVCG.2016.2578335), "BK17" below. A case selects it with ``[pressure_solver] type = "dfsph"``
-and then declares no pressure effect: the pressure is what keeps the density at rho0 and the velocity
-field divergence-free, found by two Jacobi-like solves per step. The order of one step is SPlisHSPlasH's
-(TimeStepDFSPH::step), the paper's Algorithm 1 with its divergence solve moved from the end of a step
-to the start of the next, so one set of neighbours serves the whole step (they see the same positions):
+and then declares no pressure effect. One step in SPlisHSPlasH's order (TimeStepDFSPH::step: BK17
+Algorithm 1 with the divergence solve moved to the start of the next step, so one set of neighbours
+serves the whole step):
 
     rho_i, alpha_i  at x^n                                   (summation density, eq. 11)
     correct_divergence_error(v^n)                            BK17 Algorithm 2: D rho / Dt -> 0
@@ -15,109 +14,38 @@ to the start of the next, so one set of neighbours serves the whole step (they s
     correct_density_error(v*)                                BK17 Algorithm 3: rho* -> rho0
     x^{n+1} = x^n + dt v*,  v^{n+1} = v*
 
-Units: SI. The stiffness kappa = p / rho (m^2/s^2) is the unknown; its pressure acceleration is the
-symmetric SPH gradient (BK17 eq. 9, Monaghan's form with p / rho^2 = kappa / rho)
+Units: SI. The unknown is the stiffness kappa = p / rho (m^2/s^2); its pressure acceleration (BK17 eq. 9)
 
     a^p_i(kappa) = - sum_j m_j (kappa_i / rho_i + kappa_j / rho_j) grad W_ij
 
-over fluid and wall neighbours j. A wall particle's kappa_w = p_w / rho0 comes from the wall model: Adami
-et al. 2012 eq. 27 (reference.boundaries), the extrapolation of the fluid's p = rho kappa with its
-body-force term in the density solve (the hydrostatic pressure lives there) and without it in the
-divergence solve, rho_w = rho0 and p_w >= 0. (SPlisHSPlasH's DFSPH instead pushes from a wall particle
-with the fluid particle's own kappa_i / rho_i only, Akinci et al. 2012: measured here, that left the first
-fluid layer of the hydrostatic column at 2.5 times rho0 g (H - y).) The factor below treats the walls as
-fixed (kappa_w not a function of kappa_i); the relaxation absorbs the difference.
+over fluid and wall neighbours j; a wall particle's kappa_w = p_w / rho0 from Adami et al. 2012 eq. 27
+(reference.boundaries), with its body-force term in the density solve and without it in the divergence
+solve. Stiffness factor (BK17 eq. 11), m^(d+2)/kg, 0 for a particle without neighbours:
 
-Stiffness factor (BK17 eq. 11; the density change of particle i under its own kappa_i, solved for kappa_i):
+    alpha_i = rho_i / ( |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 )
 
-    alpha_i = rho_i / ( |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 )     (m^(d+2)/kg)
-
-(0 where the denominator is 0: a particle without neighbours). Density solve (BK17 Algorithm 3,
-eq. 12), each iteration:
+Density solve (BK17 Algorithm 3, eq. 12), each iteration, until the mean complementarity error
+(``complementarity_error``) is <= eta rho0 and at least ``min_iterations`` were made:
 
     rho*_i   = rho_i + dt sum_j m_j (v*_i - v*_j) . grad W_ij          predicted density, kg/m^3
     kappa_i <- max(kappa_i + omega (rho*_i - rho0) alpha_i / dt^2, 0)   pressure >= 0 (free surface)
     v*_i     = v0_i + dt a^p_i(kappa)                                  v0 = v* before any pressure
 
-until the mean complementarity error over the fluid (``complementarity_error``: |rho*_i - rho0| where
-kappa_i > 0, max(rho*_i - rho0, 0) elsewhere; BK17 counts only the compression) is <= eta rho0 and at
-least ``min_iterations`` were made. Divergence solve (BK17 Algorithm 2), each iteration, with D rho_i / Dt = sum_j m_j
-(v_i - v_j) . grad W_ij:
+Divergence solve (BK17 Algorithm 2): kappa^v_i <- max(kappa^v_i + omega (D rho_i / Dt) alpha_i / dt, 0)
+until the mean error of D rho_i / Dt times dt is <= eta_v rho0; a particle with fewer neighbours than
+``deficiency_fraction`` of the full-support lattice count takes no divergence pressure (SPlisHSPlasH).
 
-    kappa^v_i <- max(kappa^v_i + omega (D rho_i / Dt) alpha_i / dt, 0)
-
-until the mean complementarity error of D rho_i / Dt, times dt, is <= eta_v rho0 (at least one
-iteration); a particle with
-fewer neighbours than ``deficiency_fraction`` of the full-support lattice count takes no divergence
-pressure (SPlisHSPlasH: fewer than 7 neighbours in 2D, 20 in 3D, of about 12.6 and 33.5 within its
-support of two particle diameters, i.e. 0.55 and 0.6: surface particles are not pulled together).
-
-The iteration is Jacobi's on A kappa = b, whose diagonal is 1 / alpha_i, relaxed by omega. It converges
-only while omega lambda_max < 2, lambda_max the largest eigenvalue of diag(alpha) A. BK17 as printed has
-omega = 1; SPlisHSPlasH's current TimeStepDFSPH uses omega = 0.5 (its pressureSolveIteration). Measured
-on the hydrostatic column's first state (H/dx = 25, walls included): lambda_max = 2.22 with the cubic
-spline at 2 dx (SPlisHSPlasH's neighbourhood: omega = 1 diverges, 0.5 converges), 3.74 at 3 dx, 5.57 with
-Wendland C2 at 4 dx (0.5 diverged: kappa 3e9 after 100 iterations). So by default omega = f / lambda_max
-of the perfect lattice (``jacobi_lambda_max``): on the lattice, with G(k) = sum_j m grad W_ij
-sin(k . x_ij), the mode e^{ik.x} has eigenvalue |G(k)|^2 / sum_j |m grad W_ij|^2, maximised over the
-Brillouin zone (2.15 and 5.67 for the two kernels above, within 3 % of the measured values; in 3D 2.82
-for the cubic spline at 2 dx, 14.3 for Wendland C2 at 4 dx, whose small omega makes the solves slow).
-A mode of eigenvalue lambda shrinks by |1 - omega lambda| an iteration, so the smooth modes (small
-lambda) want omega large and the sharpest want omega lambda_max < 2; Jacobi's best omega is
-2 / (lambda_min + lambda_max), about 2 / lambda_max here. The factor f = omega lambda_max
-(``relaxation_factor``) is 1.5: a quarter below the bound, for the walled, disordered lambda_max (3 %
-above the lattice's on the column) and the clamp at kappa = 0. Measured on the 2D dam break at a/80
-(12 800 particles, cubic spline at 2 dx, 2 threads, to T = 5): f = 1 took 17.1 density iterations a step
-and 42.9 s; f = 1.5, 9.6 and 30.3 s; f = 1.8, 6.3 and 28.4 s (but 2.4 divergence iterations against 1.1);
-f = 2 diverged in 15 steps. The fronts were the same (mean abs(dZ) 0.031-0.033).
-The unknown is the total kappa of the step, clamped at 0 (a negative pressure would hold surface
-particles together): with that form the warm start is a plain initial value, the previous step's
-kappa (BK17 §4.3: the previous solution is the initial guess; kappa = p / rho does not depend on dt)
-and an iteration may lower it again. The warm start takes half of it (``warm_start = 0.5``, SPlisHSPlasH):
-with the whole of it (BK17), the modes of kappa that change no density (the smallest eigenvalue of
-diag(alpha) A was 2e-5) never decay, and on the hydrostatic column they kept the fluid's RMS speed at
-0.09 m/s (0.004 m/s with 0.5). Thresholds: SPlisHSPlasH's defaults, eta = 0.01 % and
-eta_v = 0.1 % of rho0 (BK17 §6 uses errors of the same order), at most 100 iterations each.
-
-The first density solve starts from kappa = 0, or with ``initial_pressure = "hydrostatic"`` from the
-weight of a fluid at rest, kappa_i = |g| (s_top - s_i) in its column (``hydrostatic_kappa``). A
-dam-break column starts at rest under its own weight; Jacobi's iteration cannot build that pressure in
-the first steps (its long modes converge as (dx / L)^2 per iteration), so from zero the column is
-compressed and then springs back: at a/80 and CFL 0.4 it was 8 % over rho0 after ten capped steps and
-had 28 times the energy it had lost by T = 0.34 (front 34 % fast); started with its weight it stayed
-within 0.04 % and passed (front mean abs(dZ) 0.039, speed 4.3 %). The same error grows with depth / dx,
-which is why the column failed at 50k particles and not at 13k with CFL 0.1.
-
-A fluid at rest (the hydrostatic columns) needs two options that BK17 does not have; the columns select
-both, the flows that mix (the dam breaks, the liquid hand) neither. Measured on the 2D column at H/dx = 25
-(Wendland C2 at 4 dx, numba; the gates: pressure L1 1 %, interior L-inf 2 %, max speed 5e-3 sqrt(gH)):
-BK17 L1 2.50 %, L-inf 3.99 %, max speed 0.020; the density option alone 1.35 %, 4.11 %, 1.8e-4; the
-filter alone 1.10 %, 1.14 %, 3.5e-3; both 0.31 %, 0.56 %, 1.0e-4 (55.6 density iterations a step).
-
-- The density (``sph.density = "continuity"``). BK17's rho is the summation density. Within a support of
-  a free surface a particle's support is cut and its summation density below rho0 (0.69 rho0 in the top
-  row of the start lattice), but a particle under pressure must sit at rho0 (the complementarity
-  conditions): the layer one support deep packed together until its sums reached rho0. On the 2D column
-  (with the filter below) its top fell from 0.490 to 0.475 m, the 0.04 m under it held 79 particles where
-  50 belong, and 77 % of the pressure L1 came from its top 0.16 m; with both options the top stays at
-  0.490 m. With the continuity form the solver's rho on fluid rows is the
-  integrated density, rho^{n+1} = rho^n + dt D rho_i/Dt (v^{n+1}) at x^n (the rho* the density solve
-  closed), which a cut support does not lower; the weakly compressible cases integrate it for the same
-  reason. It is not a function of the positions, so a disordered arrangement at rho = rho0 goes unseen:
-  the flows that mix keep the summation density.
-- The source filter (``source_filter = "linear_fit"``). Each Jacobi iteration adds omega alpha_i s_i to
-  kappa_i. The part of the source along the near-null modes of A, the discrete divergence of the discrete
-  gradient (on the lattice the checkerboard (-1)^(i+j), whose pressure exerts no force and changes no
-  density; the smallest eigenvalue of diag(alpha) A on the column is 2e-5), is a density error no pressure
-  closes, and it grows in kappa with every iteration until the warm start halves it: the column's particle
-  pressures carried a checkerboard (1-4 % of rho0 g H, alternating from particle to particle) whose noise
-  on a disordered arrangement kept the fluid moving (max speed 0.020 sqrt(gH)). The filter replaces the
-  source by its linear moving-least-squares fit over the fluid neighbours (reference.linear_fit), which
-  keeps every density error linear in x exactly (beside the walls and at the surface as well) and leaves
-  0.5 % of the checkerboard (1 % in 3D); the stopping test then judges the fitted error, the part the
-  solve closes. What it gives up: a density error at the particle scale stays, e.g. on a random
-  compression of the column the fitted error is closed to eta but the mean compression only to 2e-4 rho0
-  (8e-5 without the filter; tests/reference/test_dfsph.py), which is why the flows that mix go without.
+Parameters and why (the measurements behind each are in docs/notes/dfsph.md):
+- omega = ``relaxation_factor`` / lambda_max of the perfect lattice (``jacobi_lambda_max``): Jacobi on
+  A kappa = b converges only while omega lambda_max < 2; 1.5 keeps a quarter below that bound.
+- ``warm_start = 0.5`` (SPlisHSPlasH): half the previous step's kappa, so that modes of kappa that change
+  no density decay; BK17 takes all of it.
+- eta = 0.01 %, eta_v = 0.1 % of rho0, at most 100 iterations each: SPlisHSPlasH's defaults.
+- ``initial_pressure = "hydrostatic"``: kappa_i = |g| (s_top - s_i) in its column at the first step, the
+  weight of a fluid at rest, which Jacobi's iteration cannot build in the first steps.
+- ``sph.density = "continuity"`` and ``source_filter = "linear_fit"`` (reference.linear_fit), for a fluid
+  at rest: the integrated density is not lowered by a support cut at the free surface, and the source's
+  linear moving-least-squares fit removes its part along the near-null (checkerboard) modes of A.
 
 The pressure written to the state is p_i = rho_i (kappa_i + kappa^v_i), what acted over the step.
 """
@@ -172,8 +100,7 @@ def complementarity_error(excess: np.ndarray, kappa: np.ndarray) -> float:
     ``excess``): a particle under pressure (kappa > 0) must sit at rho0 exactly, so its excess counts with
     either sign; one without may be below rho0 (a free surface, a splash) and counts only when compressed.
     BK17 and SPlisHSPlasH count only the compression, so an over-pressure left by the warm start, which
-    expands the fluid, ends the loop unseen: measured on the 2D dam break at a/80 (cubic spline, 2 dx)
-    the fluid then expanded to 0.998 rho0 and its front ran 59 % fast."""
+    expands the fluid, ends the loop unseen (docs/notes/dfsph.md)."""
     if len(excess) == 0:
         return 0.0
     return float(np.where(kappa > 0.0, np.abs(excess), np.maximum(excess, 0.0)).mean())

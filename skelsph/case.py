@@ -297,13 +297,14 @@ def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: 
             _apply_override(raw, key, value, file, f"tier '{tier}'")
     for key, value in (overrides or {}).items():
         _apply_override(raw, key, value, file, "override")
-    data = resolve(raw, file)
+    data = resolve(raw, file, path.parent)
     data["tiers"] = {name: dict(t) for name, t in tiers.items()}
     return Case(name=data["case"]["name"], file=str(path), tier=tier, data=data)
 
 
-def resolve(raw: dict, file: str) -> dict:
-    """Check ``raw`` against the schema and return the resolved tables."""
+def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
+    """Check ``raw`` against the schema and return the resolved tables (``folder``: the case file's, where
+    a ``module:Class`` validator may live)."""
     raw = copy.deepcopy(raw)
     out: dict[str, Any] = {}
     for section in ("case", "time", "fluid", "sph", "domain"):
@@ -432,7 +433,7 @@ def resolve(raw: dict, file: str) -> dict:
         vtype = v["type"]
         if not isinstance(vtype, str):
             raise CaseError(file, "validation.type", vtype, f"unknown validator (known: {', '.join(sorted(VALIDATORS))})")
-        vcls = resolve_validator(vtype, file)
+        vcls = resolve_validator(vtype, file, folder)
         spec = {"type": Param("str"), "tolerances": Param("table", {}), **vcls.parameters}
         val = resolve_table(file, "validation", v, spec, dim)
         tols = {}
@@ -454,7 +455,7 @@ def resolve(raw: dict, file: str) -> dict:
         if out["validation"] is None:
             raise CaseError(file, "convergence", "<table>", "a convergence study needs a [validation] table")
         out["convergence"] = resolve_convergence(file, raw["convergence"],
-                                                 resolve_validator(out["validation"]["type"], file).metric_names(out["validation"]))
+                                                 resolve_validator(out["validation"]["type"], file, folder).metric_names(out["validation"]))
     return out
 
 

@@ -54,8 +54,13 @@ def cmd_show(args) -> int:
     from skelsph.run import _toml_ready
 
     case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
-    print(f"# {case.name} ({case.file}), tier {args.tier}, hash {case.hash[:16]}")
-    print(tomli_w.dumps(_toml_ready(case.data)))
+    data = _toml_ready(case.data)
+    if args.as_name:  # a new case: its name is its file's stem
+        data["case"]["name"] = args.as_name
+        print(f"# {args.as_name}: resolved from {case.name} ({case.file}), tier {args.tier}")
+    else:
+        print(f"# {case.name} ({case.file}), tier {args.tier}, hash {case.hash[:16]}")
+    print(tomli_w.dumps(data))
 
     def say(*a):
         print(*a, file=sys.stderr)
@@ -403,7 +408,8 @@ TIER_HELP = (f"one of {_tiers()} (the built-in cases' tiers; a case file may def
              "[tiers] runs at any) (default: coarse)")
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line: one subcommand per job (docs/cli.md is generated from it)."""
     from skelsph import __version__
 
     parser = argparse.ArgumentParser(prog="skelsph", description="controllable SPH: reference, validation, reports")
@@ -441,6 +447,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("case")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--as", dest="as_name", metavar="NAME",
+                   help="name the printed case NAME (to save as NAME.toml: a case's name is its file's stem)")
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("converge", help="run a case's [convergence] study: errors and orders, SPH and py-pde")
@@ -516,8 +524,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=30, help="timed steps per point, from the column in motion (their mean)")
     p.add_argument("--out", default="runs/throughput")
     p.set_defaults(func=cmd_throughput)
+    return parser
 
-    args = parser.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except ModuleNotFoundError as exc:
@@ -536,6 +547,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(str(exc) or "interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `skelsph cases | head`: the reader left; say nothing more (Python docs, signal)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -50,3 +50,39 @@ def test_the_metadata_names_the_one_version_and_the_package_is_typed():
     assert "py.typed" in project["tool"]["setuptools"]["package-data"]["skelsph"]
     assert (root / "skelsph" / "py.typed").exists()
     assert {"keywords", "classifiers", "authors"} <= set(project["project"])
+
+
+def test_case_headers_are_short_and_the_code_holds_no_dated_notes():
+    """A case file's header states the case (at most 15 lines); measurement stories live in docs/notes/.
+    No date in the code or the case files: a measurement's date belongs to the page that shows it."""
+    long = {p.name: n for p in ROOT.glob("skelsph/cases/**/*.toml")
+            if (n := next(i for i, line in enumerate(p.read_text().splitlines() + [""]) if not line.startswith("#"))) > 15}
+    assert not long, long
+    dated = [f"{p.relative_to(ROOT)}:{i + 1}" for p in [*ROOT.glob("reference/**/*.py"), *ROOT.glob("variants/**/*.py"),
+                                                         *ROOT.glob("skelsph/**/*.py"), *ROOT.glob("skelsph/cases/**/*.toml")]
+             for i, line in enumerate(p.read_text().splitlines()) if re.search(r"\b20\d\d-[01]\d-[0-3]\d\b", line)]
+    assert not dated, dated
+
+
+def test_the_docs_build_strictly_from_a_plain_mkdocs_build(tmp_path):
+    """`mkdocs build --strict` alone (its hook writes the generated pages); math is rendered by MathJax,
+    the CLI page lists every subcommand and the API page documents run_case."""
+    import shutil
+    import subprocess
+    import sys
+
+    import pytest
+
+    pytest.importorskip("mkdocstrings")
+    mkdocs = shutil.which("mkdocs", path=str(Path(sys.executable).parent))
+    out = subprocess.run([mkdocs, "build", "--strict", "--quiet", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    site = tmp_path / "site"
+    assert 'class="arithmatex"' in (site / "equations" / "index.html").read_text()
+    cli = (site / "cli" / "index.html").read_text()
+    from skelsph.cli import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction").choices
+    assert all(f'id="{name}"' in cli for name in commands), [n for n in commands if f'id="{n}"' not in cli]
+    assert "Run <code>case</code> to its end time" in (site / "api" / "index.html").read_text()

@@ -56,10 +56,8 @@ class Variant(Protocol):
         A measurement, not the variant's physics: every compiled variant uses the exact (numba) build."""
 
 
-# Below this many fluid particles a second thread does not pay: measured on the 2-core machine (dam break,
-# 2026-12-15) 2D 512 particles 0.51 ms a step on one thread, 0.47 ms on two (1.08x), while a 400-particle
-# run under a concurrent job took 4-73 s with numba's default threads against 2.4-2.6 s on one; at 10k
-# two threads gave 1.4x. One thread below, every core above.
+# Below this many fluid particles a second thread does not pay (it can cost much more under a concurrent
+# job); one thread below, every core above. The timings: docs/notes/constants.md.
 THREADS_PAY_FROM = 5000
 
 

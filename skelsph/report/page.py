@@ -39,9 +39,8 @@ CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at 
 # rerun would cost the report tens of minutes, and the variant's agreement with the reference is tested on
 # short runs of the same physics (tests/variants, tests/skelsph/test_obstacles.py). The skipped rerun is
 # recorded in metrics.json. A DFSPH step makes one pass over the pairs per Jacobi iteration beside the
-# step's own, so its particle-steps count (1 + iterations a step) times (``rerun_cost``). Measured at the
-# coarse tier (2026-12-18): the 3D hydrostatic column, 2.0e6 particle-steps at 24.2 passes a step (4.9e7),
-# took the reference 208 s; the 2D one, 8.9e5 at 57.6 (5.1e7), 106 s; the Kleefsman scene (1.0e8), 148 s.
+# step's own, so its particle-steps count (1 + iterations a step) times (``rerun_cost``). The timings
+# behind the bound: docs/notes/constants.md.
 REFERENCE_RERUN_MAX = 2.0e7
 
 

@@ -126,7 +126,7 @@ class Run:
             companions = run_companions(self.validator, case, sim)
             self.setup["companions"] = time.perf_counter() - t0
             values = self.validator.evaluate(sim, history, companions)
-        metrics, passed = evaluate_metrics(case, values)
+        metrics, passed = evaluate_metrics(case, values, self.validator)
         result = run_record(case, sim, self.validator, metrics, passed, self.clock, self.setup)
         write_json(out / "metrics.json", result)
         if (out / CHECKPOINT).exists():

@@ -46,8 +46,9 @@ def verdict(metrics: dict) -> str:
     return "passed" if all(m["passed"] for m in gated) else "failed"
 
 
-def evaluate_metrics(case, values: dict[str, float]) -> tuple[dict, bool]:
-    """Attach each metric's tolerance from the case, its margin, and decide pass/fail."""
+def evaluate_metrics(case, values: dict[str, float], validator=None) -> tuple[dict, bool]:
+    """Attach each metric's tolerance from the case, its margin, its unit and meaning (the validator's
+    own, then the package glossary's), and decide pass/fail."""
     tolerances = case["validation"]["tolerances"] if case["validation"] else {}
     metrics, passed = {}, True
     for name, value in values.items():
@@ -62,20 +63,23 @@ def evaluate_metrics(case, values: dict[str, float]) -> tuple[dict, bool]:
                 ok = value >= tol["min"]
             passed = passed and ok
         metrics[name] = {"value": value, "tolerance": tol, "passed": None if ok is None else bool(ok),
-                         "margin": margin(value, tol), **_described(name, tol)}
+                         "margin": margin(value, tol), **_described(name, tol, validator)}
     for name in tolerances:
         if name not in values:
             metrics[name] = {"value": None, "tolerance": tolerances[name], "passed": False, "margin": None,
-                             **_described(name, tolerances[name])}
+                             **_described(name, tolerances[name], validator)}
             passed = False
     return metrics, passed
 
 
-def _described(name: str, tol: dict | None) -> dict:
-    """unit, meaning (skelsph.validators.glossary) and the gate in words, for metrics.json."""
+def _described(name: str, tol: dict | None, validator=None) -> dict:
+    """unit, meaning (the validator's, else skelsph.validators.glossary) and the gate in words. A metric
+    nobody describes says so (null unit) rather than guess."""
     from skelsph.validators.glossary import describe, gate_text  # noqa: PLC0415 (beside SCHEMA_VERSION above)
 
-    unit, meaning = describe(name) or ("(the case's)", "an observable the case defines ([[validation.measures]])")
+    known = validator.describe(name) if validator is not None else describe(name)
+    unit, meaning = known or (None, f"not described (declare it in the validator's glossary"
+                                    f"{' or the measure' if validator is not None and validator.name == 'observables' else ''})")
     return {"unit": unit, "meaning": meaning, "gate": gate_text(tol)}
 
 

@@ -229,7 +229,7 @@ def history_page(history_dir: Path, out: Path | None = None, draw: tuple[str, st
     """Write history.html and its figures into ``out`` (default: the history folder). ``draw``: a
     (machine id, tier): only that group's figures are drawn (a report draws its own machine's and tier's;
     the other groups keep their tables, and ``skelsph history`` draws them all). A figure costs about a
-    second, one per case and group: 227 s for the 5 groups of 12 records on 2026-12-23."""
+    second, one per case and group (docs/notes/constants.md)."""
     from skelsph.plotting import pyplot
 
     history_dir = Path(history_dir)

@@ -139,7 +139,7 @@ def peer_front_errors(scene: str, samples: list[list[float]]) -> dict:
     validator = make_validator(case)
     history = [{"t": t, "T": t * validator.time_scale, "Z": z, "H": h} for t, z, h in samples]
     values = validator.evaluate(SimpleNamespace(n_wall_crossings=math.nan, n_wall_penetrations=math.nan), history, {})
-    metrics, _ = evaluate_metrics(case, {k: v for k, v in values.items() if not k.startswith("wall_")})
+    metrics, _ = evaluate_metrics(case, {k: v for k, v in values.items() if not k.startswith("wall_")}, validator)
     return {"front_mean_abs_dz": values["front_mean_abs_dz"], "front_max_abs_dz": values["front_max_abs_dz"],
             "front_speed_rel_error": values["front_speed_rel_error"], "front_shift": values["front_shift"],
             "front_gates_passed": all(metrics[k]["passed"] is not False for k in FRONT_GATES)}

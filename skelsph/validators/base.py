@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -54,6 +55,7 @@ class Validator:
     parameters: dict[str, Param] = {}
     metrics: tuple[str, ...] = ()
     requires: tuple[str, ...] = ()  # optional modules its companions import (checked before a run starts)
+    glossary: dict[str, tuple[str, str]] = {}  # metric: (unit, meaning) of metrics the package glossary lacks
 
     def __init__(self, params: dict, case):
         self.params = params
@@ -64,6 +66,13 @@ class Validator:
     def metric_names(cls, params: dict) -> tuple[str, ...]:
         """The metrics this validator reports for these (resolved) parameters."""
         return cls.metrics
+
+    def describe(self, metric: str) -> tuple[str, str] | None:
+        """(unit, meaning) of one of this validator's metrics: its own ``glossary`` first, then the
+        package's (skelsph.validators.glossary); None when neither knows it."""
+        from .glossary import describe
+
+        return self.glossary.get(metric) or describe(metric)
 
     def observe(self, sim) -> dict:
         return {"t": sim.state.time}
@@ -102,20 +111,29 @@ def register(cls: type[Validator]) -> type[Validator]:
 
 
 def load_entry_points() -> None:
-    """Register the validators other packages declare in the entry-point group ``skelsph.validators``."""
+    """Register the validators other packages declare in the entry-point group ``skelsph.validators``
+    (``[project.entry-points."skelsph.validators"] my_check = "my_pkg.checks:MyCheck"``); a name the
+    package registers already keeps the package's validator."""
     from importlib.metadata import entry_points
 
     for ep in entry_points(group="skelsph.validators"):
-        cls = ep.load()
-        VALIDATORS.setdefault(ep.name, cls)
+        if ep.name not in VALIDATORS:
+            VALIDATORS[ep.name] = ep.load()
 
 
-def resolve_validator(type_name: str, file: str) -> type[Validator]:
-    """The validator a case names: a registered name, or ``module:Class`` importable from outside."""
+def resolve_validator(type_name: str, file: str, folder: Path | None = None) -> type[Validator]:
+    """The validator a case names: a registered name (the package's, or an entry point's), or
+    ``module:Class``, importable from the Python path or from the case file's folder (``folder``, else
+    that of ``file`` where it is a path)."""
+    if type_name not in VALIDATORS and ":" not in type_name:
+        load_entry_points()
     if type_name in VALIDATORS:
         return VALIDATORS[type_name]
     if ":" in type_name:
         module, _, cls_name = type_name.partition(":")
+        where = str(Path(folder if folder is not None else Path(file).parent).resolve())
+        if where not in sys.path:
+            sys.path.append(where)  # after the installed packages: a case's module never shadows one
         try:
             cls = getattr(importlib.import_module(module), cls_name)
         except (ImportError, AttributeError) as exc:

@@ -8,6 +8,8 @@
     reduce = "max"                   # over the observations: max | min | mean | last | first
     from_time = 0.5                  # only observations at t >= from_time (s)
     scale = 1.0                      # the metric is the reduced value / scale
+    unit = "m/s"                     # optional: the metric's unit and meaning, for metrics.json
+    meaning = "largest particle speed after 0.5 s"
 
 Observables that need more than the state (``front_position``, ``column_height`` ...) take their extra
 arguments from ``arguments = { axis = 0, ... }``. A user adds a metric this way without editing the
@@ -37,6 +39,8 @@ MEASURE = {
     "from_time": Param("float", 0.0, "s", "observations before this are ignored"),
     "scale": Param("float", 1.0, doc="metric = reduced value / scale"),
     "arguments": Param("table", {}, doc="extra keyword arguments of the observable"),
+    "unit": Param("str", "", doc="the metric's unit (after the scale), written to metrics.json"),
+    "meaning": Param("str", "", doc="the metric's meaning in words, written to metrics.json"),
 }
 
 
@@ -45,7 +49,7 @@ class ObservableMetrics(Validator):
     """Metrics from observables, reductions and scales written in the case file."""
 
     name = "observables"
-    parameters = {"measures": Param("tables", doc="[[validation.measures]]: metric, observable, reduce, from_time, scale")}
+    parameters = {"measures": Param("tables", doc="[[validation.measures]]: metric, observable, reduce, from_time, scale, unit, meaning")}
     metrics = ()  # the case's own: every measures[].metric
 
     @classmethod
@@ -60,6 +64,13 @@ class ObservableMetrics(Validator):
                          for k, m in enumerate(params["measures"])]
         if not self.measures:
             raise CaseError(case.file, "validation.measures", [], "give at least one [[validation.measures]]")
+
+    def describe(self, metric):
+        """The unit and meaning the case file gives a measure, else the glossaries'."""
+        m = next((m for m in self.measures if m["metric"] == metric), None)
+        if m is not None and (m["unit"] or m["meaning"]):
+            return m["unit"], m["meaning"] or f"{m['reduce']} of {m['observable']} / {m['scale']:g}"
+        return super().describe(metric)
 
     def observe(self, sim):
         out = {"t": sim.state.time}

@@ -65,3 +65,16 @@ def test_the_report_names_every_missing_extra_at_once_before_any_work(tmp_path):
     for extra in ("numba", "report", "crosscheck", "eulerian"):
         assert extra in r.stderr.split("pip install")[1], r.stderr
     assert not (tmp_path / "page").exists()
+
+
+def test_a_foreign_reference_package_first_on_the_path_is_refused(tmp_path):
+    """A folder named reference in the working directory would shadow skelsph's physics: importing
+    skelsph stops with both paths."""
+    import subprocess
+    import sys
+
+    (tmp_path / "reference").mkdir()
+    (tmp_path / "reference" / "__init__.py").write_text("")
+    out = subprocess.run([sys.executable, "-c", "import skelsph"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 1 and "skelsph needs its own top-level package 'reference'" in out.stderr
+    assert str(tmp_path / "reference") in out.stderr

@@ -520,3 +520,18 @@ def test_compiled_colour_image_equals_the_reference(dim, kernel):
     assert 0.3 < expected.mean() < 0.99  # a surface crosses the grid: cells on both sides of c = 1/2
     assert np.array_equal(get_variant("numba").colour_image(points, volumes, grid, w), expected)
     assert np.array_equal(get_variant("reference").colour_image(points, volumes, grid, w), expected)
+
+
+def test_the_compiled_code_is_cached_in_the_user_cache_folder_only_for_skelsph():
+    """numba's cache of variants/numba goes to the user's cache folder (a read-only install caches too),
+    set only while skelsph's functions are decorated: numba's global setting is left as it was."""
+    import numba
+    import platformdirs
+
+    from variants.numba import jit, neighbours
+
+    if jit.CACHE_DIR is None:
+        pytest.skip("NUMBA_CACHE_DIR is set: numba's own setting rules")
+    assert jit.CACHE_DIR.is_relative_to(platformdirs.user_cache_dir("skelsph"))
+    assert neighbours._search._cache._cache_path.startswith(str(jit.CACHE_DIR))
+    assert numba.config.CACHE_DIR == ""

@@ -10,14 +10,17 @@ one file must not share it): each process compiles it once, about 20-40 s on 2 c
 the neighbour lists (r_ij, |r_ij|) in float32, half the memory traffic of the lists; the sums still
 accumulate in float64 (the kernels' constants are float64), so its error is that of float32 positions
 and offsets, about 1e-7 of the domain size, not of float32 arithmetic.
-``cache=True`` keeps compiled code in __pycache__ between runs (the first run of a fresh checkout pays
-the compilation, about 10-20 s on 2 cores). ``parallel=True`` turns the loops over particles into
+``cache=True`` keeps compiled code between runs (the first run of a fresh checkout pays the compilation,
+about 10-20 s on 2 cores), in the user's cache folder (``cache_root``: platformdirs' user cache of
+skelsph, e.g. ~/.cache/skelsph/numba/<folder hash> on Linux), not beside the sources, so a read-only
+install caches too; a ``NUMBA_CACHE_DIR`` the user sets is numba's own setting and wins. ``parallel=True`` turns the loops over particles into
 prange loops; the thread count is numba's (NUMBA_NUM_THREADS, or ``numba.set_num_threads``).
 """
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -25,41 +28,68 @@ import numpy as np
 MODE = getattr(sys.modules.get(__package__), "MODE", "float64")  # "fastmath", "float32": the sibling packages
 
 
-def _drop_stale_cache() -> None:
+def cache_root() -> Path:
+    """Where this folder's compiled code is cached: <user cache>/skelsph/numba/<12 hex digits of this
+    folder's path> (two checkouts never share a cache)."""
+    import hashlib
+
+    import platformdirs
+
+    here = str(Path(__file__).resolve().parent)
+    return Path(platformdirs.user_cache_dir("skelsph")) / "numba" / hashlib.sha256(here.encode()).hexdigest()[:12]
+
+
+def _drop_stale_cache(root: Path) -> None:
     """numba keys a function's cache by its own source file only: a loop in effects.py inlines kernels.py
     and neighbours.py, and would keep its old compiled code after they change. So the cache of this
-    folder is kept only while every source in it is unchanged (a hash of them, in __pycache__)."""
+    folder is kept only while every source in it is unchanged (a hash of them, beside the cache)."""
     import hashlib
-    from pathlib import Path
 
     here = Path(__file__).parent
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(here.glob("*.py")))).hexdigest()
-    cache = here / "__pycache__"
-    stamp = cache / "numba_sources.sha256"
+    stamp = root / "numba_sources.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest:
             return
-        cache.mkdir(exist_ok=True)
-        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+        root.mkdir(parents=True, exist_ok=True)
+        for f in list(root.rglob("*.nbi")) + list(root.rglob("*.nbc")):
             f.unlink(missing_ok=True)
         stamp.write_text(digest)
-    except OSError:  # a read-only checkout: numba then compiles without its cache
+    except OSError:  # no writable cache folder: numba then compiles without its cache
         pass
 
 
-if MODE == "float64":
-    _drop_stale_cache()
+CACHE_DIR = None if numba.config.CACHE_DIR else cache_root()  # None: the user's NUMBA_CACHE_DIR rules
+if MODE == "float64" and CACHE_DIR is not None:
+    _drop_stale_cache(CACHE_DIR)
+
+
+def _cached_here(decorator):
+    """``decorator`` (a numba.njit) applied with numba's cache folder set to CACHE_DIR: numba fixes a
+    function's cache location when it decorates it, so only skelsph's functions go there."""
+    if CACHE_DIR is None:
+        return decorator
+
+    def apply(fn):
+        before, numba.config.CACHE_DIR = numba.config.CACHE_DIR, str(CACHE_DIR)
+        try:
+            return decorator(fn)
+        finally:
+            numba.config.CACHE_DIR = before
+    return apply
+
+
 FLAGS = {"cache": MODE == "float64", "fastmath": MODE == "fastmath", "error_model": "numpy"}
 REAL = np.float32 if MODE == "float32" else np.float64  # positions of the search and the neighbour lists
 
-njit = numba.njit(**FLAGS)
+njit = _cached_here(numba.njit(**FLAGS))
 # small helpers called once per pair (kernels, pair offsets): inlined into the loops at numba's IR level;
-# called as functions they cost about three times the loop's own arithmetic (measured at 2D 100k)
-njit_inline = numba.njit(inline="always", **FLAGS)
+# called as functions they cost several times the loop's own arithmetic (docs/notes/constants.md)
+njit_inline = _cached_here(numba.njit(inline="always", **FLAGS))
 # only the explicit prange loops run in parallel: numba's other conversions (array expressions, np.zeros,
 # reductions such as a.max()) would each become a parallel region of its own, compiled as a separate
 # gufunc (a third of the compile time of the neighbour search) for work that is a small part of a step
 PARALLEL = {"prange": True, "numpy": False, "reduction": False, "setitem": False, "comprehension": False,
             "stencil": False, "fusion": False, "inplace_binop": False}
-njit_parallel = numba.njit(parallel=PARALLEL, **FLAGS)
+njit_parallel = _cached_here(numba.njit(parallel=PARALLEL, **FLAGS))
 prange = numba.prange

@@ -27,11 +27,12 @@ class DamBreakMartinMoyce(Validator):
       front_shift, front_mean_abs_dz, front_max_abs_dz (after the shift),
       front_mean_abs_dz_unshifted, front_max_abs_dz_unshifted,
       front_speed_rel_error: |dZ/dT_sim / dZ/dT_data - 1| fitted over speed_z_range,
-      residual_mean_abs_dh, residual_max_abs_dh: H = eta / (n^2 a) at the back wall against the data at
-        the same shifted times (H_sim(T - s)), both curves treated alike,
-      residual_mean_abs_dh_unshifted, residual_max_abs_dh_unshifted: the same on the residual data's own
-        time axis (H_sim(T)); that file is a separate digitisation (a re-plot of the experiment, see its
-        header) whose t = 0 need not be the front table's, so the front's shift need not apply to it,
+      residual_mean_abs_dh_unshifted, residual_max_abs_dh_unshifted: H = eta / (n^2 a) at the back wall
+        against the data on the residual file's own time axis, T = t sqrt(2g/a), H_sim(T): the one a case
+        gates (that file is a separate digitisation whose axis an independent run confirms unshifted, see
+        its header; the front table's fitted shift is a property of that table's clock),
+      residual_mean_abs_dh, residual_max_abs_dh: the same at the front's shifted times (H_sim(T - s)),
+        reported beside it,
       wall_crossings, wall_penetrations.
     """
 
@@ -156,8 +157,8 @@ def dam_break_figure(runs: list[Path], out: Path) -> Path:
             data_plotted = True
         line, = ax1.plot(T, Z, "--", lw=1.2, label=f"{label}, raw")
         ax1.plot(T + s, Z, "-", lw=1.8, color=line.get_color(), label=f"{label}, shifted s = {s:.3f}")
-        ax2.plot(T, Hh, "--", lw=1.2, color=line.get_color(), label=f"{label}, raw")
-        ax2.plot(T + s, Hh, "-", lw=1.8, color=line.get_color(), label=f"{label}, at the front's shift s = {s:.3f}")
+        ax2.plot(T, Hh, "-", lw=1.8, color=line.get_color(), label=f"{label}, unshifted (gated)")
+        ax2.plot(T + s, Hh, "--", lw=1.2, color=line.get_color(), label=f"{label}, at the front's shift s = {s:.3f}")
     ax1.set_xlabel(r"T = t $\sqrt{2g/a}$")
     ax1.set_ylabel("front Z = x / a")
     ax1.set_xlim(0, 3.5)
@@ -166,7 +167,7 @@ def dam_break_figure(runs: list[Path], out: Path) -> Path:
     ax1.legend(fontsize=8)
     ax2.set_xlabel(r"T = t $\sqrt{2g/a}$")
     ax2.set_ylabel(r"residual height H = $\eta$ / (2a)")
-    ax2.set_title("residual column at the back wall (reported, not gated)")
+    ax2.set_title("residual column at the back wall (gated on the data's axis, unshifted)")
     ax2.legend(fontsize=8)
     fig.tight_layout()
     path = out / "dam_break.png"

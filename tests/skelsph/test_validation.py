@@ -80,20 +80,20 @@ def test_free_fall_is_exact(tmp_path):
 
 @pytest.mark.slow
 def test_dam_break_2d_against_martin_moyce(tmp_path):
-    r = run_and_check("dam_break_2d", tmp_path,
-                      ["front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error"])
+    r = run_and_check("dam_break_2d", tmp_path, ["front_shift", "front_mean_abs_dz", "front_max_abs_dz",
+                                                 "front_speed_rel_error", "residual_mean_abs_dh_unshifted"])
     shift = r["metrics"]["front_shift"]
     assert shift["tolerance"] == {"min": 0.0, "max": 0.35, "invariant": False}
-    for m in ("residual_mean_abs_dh", "residual_max_abs_dh",  # reported at the front's shift and unshifted
-              "residual_mean_abs_dh_unshifted", "residual_max_abs_dh_unshifted"):
+    assert r["metrics"]["residual_mean_abs_dh_unshifted"]["tolerance"]["max"] == 0.05  # the data's own axis
+    for m in ("residual_mean_abs_dh", "residual_max_abs_dh", "residual_max_abs_dh_unshifted"):  # reported
         assert r["metrics"][m]["tolerance"] is None and math.isfinite(r["metrics"][m]["value"])
 
 
 @pytest.mark.slow
 def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
     """The incompressible solver (reference.dfsph) on the same scene and gates as dam_break_2d."""
-    r = run_and_check("dam_break_2d_dfsph", tmp_path,
-                      ["front_shift", "front_mean_abs_dz", "front_max_abs_dz", "front_speed_rel_error"])
+    r = run_and_check("dam_break_2d_dfsph", tmp_path, ["front_shift", "front_mean_abs_dz", "front_max_abs_dz",
+                                                       "front_speed_rel_error", "residual_mean_abs_dh_unshifted"])
     assert r["pressure_solver"]["solver"] == "dfsph" and r["pressure_solver"]["density_iterations_per_step"] >= 2
     assert r["implementations"]["artificial_viscosity_monaghan1992"] == "numba"
 

@@ -4,6 +4,7 @@ its hook (docs/hooks.py), so a plain build of a fresh clone works; `python docs/
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 HERE = Path(__file__).parent
@@ -33,6 +34,11 @@ def cases_page() -> str:
     out = ["# Case files", "", "A case is a TOML file (`skelsph/cases/`, or any path). Every key below is checked when the case",
            "loads; a wrong key, type or value is an error naming the file, the key and the value. Generated from",
            "the schema (`skelsph/case.py`) and each effect's parameters (`reference/effects/`).", ""]
+    from skelsph.case import read_case_tables
+
+    out += ["## Inheritance: [case] extends", "", *inspect.cleandoc(read_case_tables.__doc__ or "").splitlines()[2:], "",
+            "`skelsph show CASE` prints the resolved case, every key written out. The solver and method twins",
+            "(`*_dfsph`, `*_paper`, `taylor_green_plain_2d`) extend their base case this way.", ""]
     for section, table in SCHEMA.items():
         out += [f"## [{section}]", "", head, *_param_rows(table), ""]
     out += ["## fluid.eos", ""]

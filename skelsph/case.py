@@ -218,6 +218,101 @@ def read_toml(path: Path) -> dict:
         raise CaseError(str(path), "toml", "<file>", f"malformed TOML: {exc}") from None
 
 
+def read_case_tables(path: Path, _chain: tuple[Path, ...] = ()) -> dict:
+    """A case file's tables with the case it extends merged under them.
+
+    ``[case] extends = "NAME"`` (a case name, or a .toml path relative to this file) starts from that case's
+    tables (itself loaded and checked first, so an error in it names its own file); then ``[case] drop``
+    (TOML dotted keys, e.g. ``["convergence", "effects.skeletal_control.field_weight",
+    'tiers.fine."validation.tolerances.iou"']``) removes keys of it, and this file's tables merge over it: a table key by key, any other value replaced whole, and
+    ``[[effects]]`` by type: an entry whose type the base declares changes that effect's parameters, one
+    with ``replaces = "TYPE"`` takes that effect's place, ``remove = true`` removes it, others append (or
+    go ``before = "TYPE"``)."""
+    raw = read_toml(path)
+    case = raw.get("case")
+    if not isinstance(case, dict) or "extends" not in case:
+        if isinstance(case, dict) and "drop" in case:
+            raise CaseError(path.name, "case.drop", case["drop"], "drop needs [case] extends")
+        return raw
+    file, base_name, drop = path.name, case.pop("extends"), case.pop("drop", [])
+    if not isinstance(base_name, str) or not base_name:
+        raise CaseError(file, "case.extends", base_name, "expected the name or path of the case this one extends")
+    if not isinstance(drop, list) or not all(isinstance(k, str) for k in drop):
+        raise CaseError(file, "case.drop", drop, "expected a list of dotted keys")
+    try:
+        base_path = path.parent / base_name if base_name.endswith(".toml") else case_path(base_name)
+    except CaseError:
+        raise CaseError(file, "case.extends", base_name, "no such case (see `skelsph cases`)") from None
+    chain = (*_chain, path.resolve())
+    if base_path.resolve() in chain:
+        raise CaseError(file, "case.extends", base_name, "extends itself through " + " -> ".join(p.name for p in chain))
+    load_case(base_path, tier=None, _chain=chain)  # the base is a case of its own: its errors name its file
+    base = read_case_tables(base_path, chain)
+    for key in drop:
+        _drop_key(base, key, file)
+    return _merged(base, raw, file)
+
+
+def _drop_key(raw: dict, key: str, file: str) -> None:
+    try:
+        path = tomllib.loads(f"{key} = 0")
+    except tomllib.TOMLDecodeError:
+        raise CaseError(file, "case.drop", key, "not a TOML dotted key") from None
+    node = raw
+    (top, rest), = path.items()
+    if top == "effects" and isinstance(rest, dict):  # effects.<type>.<parameter>, as an override names it
+        (kind, rest), = rest.items()
+        node = next((e for e in raw.get("effects", []) if isinstance(e, dict) and e.get("type") == kind), None)
+        if node is None or not isinstance(rest, dict):
+            raise CaseError(file, "case.drop", key, "the case it extends declares no such effect parameter")
+        path = rest
+    while True:
+        (part, rest), = path.items()
+        if not isinstance(node, dict) or part not in node:
+            raise CaseError(file, "case.drop", key, "the case it extends has no such key")
+        if not isinstance(rest, dict):
+            del node[part]
+            return
+        node, path = node[part], rest
+
+
+def _merged(base: dict, patch: dict, file: str) -> dict:
+    out = dict(base)
+    for key, value in patch.items():
+        if key == "effects" and isinstance(value, list):
+            out[key] = _merged_effects(base.get("effects", []), value, file)
+        elif isinstance(value, dict) and isinstance(base.get(key), dict):
+            out[key] = _merged(base[key], value, file)
+        else:
+            out[key] = value
+    return out
+
+
+def _merged_effects(base: list, patch: list, file: str) -> list:
+    out = [dict(e) for e in base]
+    for k, entry in enumerate(patch):
+        if not isinstance(entry, dict) or not isinstance(entry.get("type"), str):
+            raise CaseError(file, f"effects[{k}]", entry, "expected a table with a type")
+        target = entry.get("replaces", entry["type"])
+        at = next((i for i, e in enumerate(out) if isinstance(e, dict) and e.get("type") == target), None)
+        if (entry.get("remove") or "replaces" in entry) and at is None:
+            raise CaseError(file, f"effects[{k}]", target, "the case it extends declares no such effect")
+        if entry.get("remove"):
+            del out[at]
+        elif "replaces" in entry:
+            out[at] = {p: v for p, v in entry.items() if p != "replaces"}
+        elif at is not None:
+            out[at].update(entry)
+        elif "before" in entry:  # a new effect at a place of its own (the sum's order is the declared one)
+            ahead = next((i for i, e in enumerate(out) if isinstance(e, dict) and e.get("type") == entry["before"]), None)
+            if ahead is None:
+                raise CaseError(file, f"effects[{k}].before", entry["before"], "the case it extends declares no such effect")
+            out.insert(ahead, {p: v for p, v in entry.items() if p != "before"})
+        else:
+            out.append(dict(entry))
+    return out
+
+
 def _apply_override(raw: dict, key: str, value: Any, file: str, origin: str) -> None:
     parts = key.split(".")
     if not all(parts):
@@ -279,11 +374,13 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, parsed
 
 
-def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: dict | None = None) -> Case:
-    """Load, apply the tier's overrides then ``overrides``, and check every key."""
+def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: dict | None = None,
+              _chain: tuple[Path, ...] = ()) -> Case:
+    """Load (the case it extends merged under it, ``read_case_tables``), apply the tier's overrides then
+    ``overrides``, and check every key."""
     path = case_path(name_or_path)
     file = path.name
-    raw = read_toml(path)
+    raw = read_case_tables(path, _chain)
     for key in raw:
         if key not in TOP_LEVEL:
             raise CaseError(file, key, "<table>", f"unknown top-level key (known: {', '.join(TOP_LEVEL)})")

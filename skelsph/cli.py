@@ -25,11 +25,11 @@ def _overrides(pairs: list[str]) -> dict:
 
 
 def cmd_cases(args) -> int:
-    from skelsph.case import available_cases, read_toml
+    from skelsph.case import available_cases, read_case_tables
 
     rows = []
     for path in available_cases():
-        raw = read_toml(path)
+        raw = read_case_tables(path)
         c = raw.get("case", {})
         rows.append((c.get("group", "canonical"), path.stem, f"{c.get('dimension', '?')}D",
                      ",".join(sorted(raw.get("tiers", {}))) or "-", c.get("description", "")))

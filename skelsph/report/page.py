@@ -151,9 +151,9 @@ def run_cases(names: list[str], tier: str, runs_dir: Path, jobs: int | None = No
 
 def report_cases() -> list[str]:
     """Every case with a validation table (canonical, control, stability, eulerian)."""
-    from skelsph.case import available_cases, read_toml
+    from skelsph.case import available_cases, read_case_tables
 
-    return [p.stem for p in available_cases() if "validation" in read_toml(p)]
+    return [p.stem for p in available_cases() if "validation" in read_case_tables(p)]
 
 
 # --------------------------------------------------------------------------------------- provenance

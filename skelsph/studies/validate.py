@@ -19,12 +19,12 @@ def validate(cases: list[str], tier: str, out: Path, overrides: dict | None = No
     """Run ``cases`` (default: every canonical case with a validation table) on ``jobs`` processes
     (default: one per core) with ``variant`` (a compiled one runs the reference's code for any effect it
     has no twin of) and write validation.json."""
-    from skelsph.case import available_cases, load_case, read_toml
+    from skelsph.case import available_cases, load_case, read_case_tables
     from skelsph.output import write_json
 
     if not cases:
-        cases = [p.stem for p in available_cases() if "validation" in read_toml(p)
-                 and read_toml(p).get("case", {}).get("group", "canonical") == "canonical"]
+        cases = [p.stem for p in available_cases() if "validation" in read_case_tables(p)
+                 and read_case_tables(p).get("case", {}).get("group", "canonical") == "canonical"]
     loaded = [load_case(name, tier=tier, overrides=overrides) for name in cases]  # refuse bad input first
     out.mkdir(parents=True, exist_ok=True)
     jobs = worker_count(jobs, len(loaded))

@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from skelsph.case import available_cases, load_case, read_toml
+from skelsph.case import available_cases, load_case, read_case_tables, read_toml
 from reference.params import CaseError
 
 CASES = [p.stem for p in available_cases()]
@@ -16,7 +16,7 @@ CASES = [p.stem for p in available_cases()]
 
 @pytest.mark.parametrize("name", CASES)
 def test_every_case_loads_at_every_tier(name):
-    tiers = read_toml(next(p for p in available_cases() if p.stem == name)).get("tiers", {})
+    tiers = read_case_tables(next(p for p in available_cases() if p.stem == name)).get("tiers", {})
     assert "coarse" in tiers and "fine" in tiers
     for tier in tiers:
         case = load_case(name, tier=tier)
@@ -263,3 +263,126 @@ def test_the_fluid_holds_the_target_volume_at_every_tier(name):
         target = make_target(last["target"], dim)
         volume = target.exact_volume() if hasattr(target, "exact_volume") else target.volume(dx / 4)
         assert math.isclose(n * dx**dim, volume, rel_tol=0.03), (name, tier, n * dx**dim / volume)
+
+
+TWINS = {"dam_break_2d_dfsph": "dam_break_2d", "dam_break_3d_dfsph": "dam_break_3d",
+         "dam_break_obstacle_3d_dfsph": "dam_break_obstacle_3d", "taylor_green_plain_2d": "taylor_green_2d",
+         "hand_liquid_3d_dfsph": "hand_liquid_3d", "hand_liquid_3d_paper": "hand_liquid_3d",
+         "hand_smoke_3d_paper": "hand_smoke_3d", "hydrostatic_column_2d_dfsph": "hydrostatic_column_2d",
+         "hydrostatic_column_3d_dfsph": "hydrostatic_column_3d", "letters_path_2d_paper": "letters_path_2d",
+         "sphere_keyframe_2d_paper": "sphere_keyframe_2d", "sphere_keyframe_3d_paper": "sphere_keyframe_3d"}
+
+
+def test_the_twins_state_only_their_differences():
+    """Every solver or method twin extends its base case and writes only what differs (at most half of
+    its base's lines); `skelsph show` prints it resolved, without extends."""
+    from skelsph.case import case_path, read_toml
+
+    for twin, base in TWINS.items():
+        raw = read_toml(case_path(twin))
+        assert raw["case"]["extends"] == base, twin
+        lines = len(case_path(twin).read_text().splitlines())
+        assert lines <= 0.6 * len(case_path(base).read_text().splitlines()), (twin, lines)
+    out = _cli("show", "sphere_keyframe_2d_paper")
+    assert out.returncode == 0 and "extends" not in out.stdout and 'type = "pressure_mueller2003"' in out.stdout
+
+
+def _write(folder, name, text):
+    (folder / f"{name}.toml").write_text(text)
+    return folder / f"{name}.toml"
+
+
+BASE = '''[case]
+name = "base"
+description = "a tank"
+dimension = 2
+[time]
+end = 0.1
+output_interval = 0.05
+observe_interval = 0.01
+[fluid]
+rest_density = 1000.0
+eos = { type = "ideal_gas", stiffness = 100.0 }
+[sph]
+spacing = 0.01
+[domain]
+lower = [0.0, 0.0]
+upper = [1.0, 1.0]
+[[fluid_blocks]]
+lower = [0.1, 0.1]
+upper = [0.3, 0.3]
+[[effects]]
+type = "gravity"
+acceleration = [0.0, -9.81]
+ramp_time = 0.1
+[[effects]]
+type = "pressure_monaghan1992"
+[[effects]]
+type = "viscosity_morris1997"
+kinematic_viscosity = 1.0e-3
+[validation]
+type = "stability"
+reference_speed = 1.0
+[validation.tolerances]
+wall_crossings = { max = 0 }
+kinetic_energy_max = { max = 1.0 }
+[tiers.coarse]
+"sph.spacing" = 0.02
+"validation.tolerances.kinetic_energy_max.max" = 2.0
+'''
+
+
+def test_a_case_extends_another_by_its_differences(tmp_path):
+    """Tables merge key by key; effects by type (changed in place, replaced in place, removed, inserted);
+    drop removes keys of the base, tier overrides included; the result is a case like any other."""
+    _write(tmp_path, "base", BASE)
+    child = _write(tmp_path, "child", '''[case]
+extends = "base.toml"
+drop = ["effects.gravity.ramp_time", 'tiers.coarse."validation.tolerances.kinetic_energy_max.max"']
+name = "child"
+[time]
+end = 0.2
+[[effects]]
+type = "gravity"
+acceleration = [0.0, -1.0]
+[[effects]]
+type = "pressure_mueller2003"
+replaces = "pressure_monaghan1992"
+[[effects]]
+type = "velocity_damping"
+rate = 1.0
+release_time = 0.05
+before = "viscosity_morris1997"
+[validation.tolerances]
+kinetic_energy_max = { max = 0.5 }
+''')
+    case = load_case(child, tier="coarse")
+    base = load_case(tmp_path / "base.toml", tier="coarse")
+    assert case.name == "child" and case["case"]["description"] == "a tank" and case["time"]["end"] == 0.2
+    assert [e["type"] for e in case["effects"]] == ["gravity", "pressure_mueller2003", "velocity_damping",
+                                                    "viscosity_morris1997"]
+    assert case.effect("gravity")["acceleration"] == [0.0, -1.0] and case.effect("gravity")["ramp_time"] == 0.0
+    assert case["validation"]["tolerances"]["kinetic_energy_max"]["max"] == 0.5  # the tier no longer sets 2.0
+    assert base["validation"]["tolerances"]["kinetic_energy_max"]["max"] == 2.0
+    assert case["sph"]["spacing"] == 0.02 and case["fluid_blocks"] == base["fluid_blocks"]
+    removed = _write(tmp_path, "less", '[case]\nextends = "base.toml"\nname = "less"\ndrop = ["validation"]\n'
+                     '[[effects]]\ntype = "viscosity_morris1997"\nremove = true\n')
+    less = load_case(removed, tier=None)
+    assert less["validation"] is None and [e["type"] for e in less["effects"]] == ["gravity", "pressure_monaghan1992"]
+
+
+@pytest.mark.parametrize("text, file, key", [
+    ('[case]\nextends = "nowhere"\nname = "child"\n', "child.toml", "case.extends"),
+    ('[case]\nextends = "child.toml"\nname = "child"\n', "child.toml", "case.extends"),  # itself
+    ('[case]\nextends = "base.toml"\nname = "child"\ndrop = ["convergence"]\n', "child.toml", "case.drop"),
+    ('[case]\nextends = "base.toml"\nname = "child"\n[[effects]]\ntype = "gravity"\nreplaces = "skeletal_control"\n',
+     "child.toml", "effects[0]"),
+    ('[case]\nextends = "base.toml"\nname = "child"\n[time]\nend = -1.0\n', "child.toml", "time.end"),
+    ('[case]\nextends = "broken.toml"\nname = "child"\n', "broken.toml", "sph.spacing"),  # the base is wrong
+])
+def test_an_error_names_the_file_in_the_chain_that_is_wrong(tmp_path, text, file, key):
+    _write(tmp_path, "base", BASE)
+    _write(tmp_path, "broken", BASE.replace('name = "base"', 'name = "broken"').replace("spacing = 0.01", "spacing = -0.01"))
+    with pytest.raises(CaseError) as err:
+        load_case(_write(tmp_path, "child", text), tier=None)
+    assert err.value.file == file and err.value.key == key, str(err.value)

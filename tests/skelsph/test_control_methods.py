@@ -75,10 +75,10 @@ def test_each_method_refuses_what_it_does_not_allow(name, overrides, key):
 
 
 def test_every_control_case_names_its_method():
-    from skelsph.case import available_cases, read_toml
+    from skelsph.case import available_cases, read_case_tables
 
     for path in available_cases():
-        for e in read_toml(path).get("effects", []):
+        for e in read_case_tables(path).get("effects", []):
             if e.get("type") == "skeletal_control":
                 assert e.get("method") in ("published", "skeletal"), path.name
     with pytest.raises(CaseError, match="method"):

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from skelsph.build import build
-from skelsph.case import available_cases, load_case, read_toml
+from skelsph.case import available_cases, load_case, read_case_tables
 from skelsph.cli import main
 from skelsph.guard import SimulationError
 from skelsph.output import load_state
 from skelsph.run import run_case
 
-STABILITY = sorted(p.stem for p in available_cases() if read_toml(p).get("case", {}).get("group") == "stability")
+STABILITY = sorted(p.stem for p in available_cases() if read_case_tables(p).get("case", {}).get("group") == "stability")
 REQUIRED = ("nonfinite_values", "mass_change", "kinetic_energy_max", "smallest_dt")
 
 

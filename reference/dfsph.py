@@ -114,10 +114,8 @@ def hydrostatic_kappa(position: np.ndarray, fluid: np.ndarray, g: np.ndarray, sp
 
     Why: a dam-break column starts at rest with the weight of the water on it. The Jacobi solve builds
     that pressure from zero only slowly: a mode of wavelength L decays as (1 - omega lambda(L)) per
-    iteration, lambda ~ (dx / L)^2. Measured on the 2D dam break at a/80 (160 particles deep, cubic spline
-    at 2 dx, CFL 0.4), the first ten steps hit the 100-iteration cap and left the column 8 % over rho0 (99th
-    percentile). Releasing that compression gave the fluid 28 times the potential energy it had lost by
-    T = 0.34 and a front 34 % fast; the error grows with depth / dx, so finer columns fail first."""
+    iteration, lambda ~ (dx / L)^2, so a deep column is first compressed, then springs back (the error grows
+    with depth / dx; docs/notes/dfsph.md)."""
     kappa = np.zeros(len(position))
     gn = float(np.linalg.norm(g))
     axis = int(np.argmax(np.abs(g)))

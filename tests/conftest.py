@@ -39,3 +39,29 @@ def rng():
 @pytest.fixture
 def load():
     return load_case
+
+
+def _whole_suite(config) -> bool:
+    """The test run `make test` makes (no paths or -k given), in the controlling process."""
+    return (not hasattr(config, "workerinput") and config.args_source != pytest.Config.ArgsSource.ARGS
+            and not config.getoption("keyword") and not config.getoption("markexpr"))
+
+
+def pytest_sessionstart(session):
+    import time
+
+    session.config._skelsph_t0 = time.perf_counter()
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """After the whole suite: its wall time in calibration units against the `make test` budget
+    (skelsph/studies/calibration.py), the workload timed once the workers are done."""
+    import time
+
+    if not _whole_suite(config) or not hasattr(config, "_skelsph_t0"):
+        return
+    from skelsph.studies import calibration
+
+    elapsed = time.perf_counter() - config._skelsph_t0
+    verdict = calibration.budget_verdict("make test", {"tests": elapsed}, calibration.measure())
+    terminalreporter.write_line(calibration.describe(verdict))

@@ -42,6 +42,7 @@ CLEAR_GAIN = 0.15  # a variant replaces the reference only if a sweep saw it at 
 # step's own, so its particle-steps count (1 + iterations a step) times (``rerun_cost``). The timings
 # behind the bound: docs/notes/constants.md.
 REFERENCE_RERUN_MAX = 2.0e7
+BUDGET_OF = {"coarse": "make report", "fine": "fine report"}  # skelsph.studies.calibration.BUDGET_UNITS
 
 
 def rerun_cost(metrics: dict) -> float:
@@ -358,9 +359,11 @@ def control_section(runs: list, out: Path) -> dict:
 
 
 def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
-                 sweeps: list[Path] | None = None, movies: bool = True, history: bool = False) -> Path:
+                 sweeps: list[Path] | None = None, movies: bool = True, history: bool = False,
+                 budget: dict | None = None) -> Path:
     """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json.
-    ``history``: link history.html (written beside the page by run_report when the build is recorded)."""
+    ``history``: link history.html (written beside the page by run_report when the build is recorded).
+    ``budget``: the time budget's verdict over the phases before the page (skelsph.studies.calibration)."""
     from jinja2 import Environment, FileSystemLoader
 
     from skelsph.report.figures import validation_figures
@@ -453,7 +456,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
            "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "method_labels": METHOD_LABELS,
-           "race": saved_race(), "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
+           "race": saved_race(), "budget": budget, "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],
@@ -485,7 +488,10 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     if previous is not None and previous_file.resolve() != (out / "previous_summary.json").resolve():
         shutil.copy(previous_file, out / "previous_summary.json")
     from skelsph import skeleton_cache
+    from skelsph.studies import calibration as calib
 
+    calibration = calib.measure()  # the unit the budget is held in (skelsph/studies/calibration.py)
+    print(f"report: calibration unit {calibration['unit_seconds']:.2f} s on this machine", file=sys.stderr)
     t0 = time.perf_counter()
     phases: dict[str, float] = {}  # wall seconds of each part of the build, printed and kept in summary.json
 
@@ -522,11 +528,17 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
         measured = measure_throughput()
         t = phase("throughput", t)
+    budget = BUDGET_OF.get(tier) if not cases and not from_results else None  # the whole suite only
     page = build_report(runs_dir, out, tier, previous, measured, sweeps if sweeps is not None else default_sweeps(), movies,
-                        history=history is not None)
+                        history=history is not None,
+                        budget=calib.budget_verdict(budget, phases, calibration) if budget else None)
     t = phase("page", t)  # figures, renders, movies and the HTML
     summary = json.loads((out / "summary.json").read_text())
     summary["phase_seconds"] = phases
+    summary["calibration"] = calibration
+    if budget:
+        summary["budget"] = calib.budget_verdict(budget, phases, calibration)
+        print("report: " + calib.describe(summary["budget"]), file=sys.stderr)
     from skelsph.output import write_json
 
     write_json(out / "summary.json", summary)

@@ -82,7 +82,10 @@ def entry_from_summary(summary: dict, commit: str | None = None, tier: str | Non
             "tier": tier or prov.get("tier") or summary.get("tier") or "coarse",
             "version": version or (prov.get("versions") or {}).get("skelsph") or _this_version(),
             "dirty": bool(tree and tree.get("dirty")) or "+" in str(commit or ""),
-            "machine": machine(), "cases": cases, "throughput": throughput}
+            "machine": machine(), "cases": cases, "throughput": throughput,
+            # the build's calibration unit and budget verdict (skelsph.studies.calibration): its phases in units
+            "calibration_unit_seconds": (summary.get("calibration") or {}).get("unit_seconds"),
+            "budget": {k: v for k, v in (summary.get("budget") or {}).items() if k != "phases"} or None}
 
 
 def _this_version() -> str:

@@ -267,10 +267,9 @@ def _visit_buffer(s, xs, support2, ncell, periodic, shiftable, length, cells_sor
     of 3 or more cells whose positions all lie in [lower, lower + L) (``shiftable``), a neighbour cell
     reached across the boundary holds only particles whose minimum image is r + L (or r - L): the same
     floating-point r as minimum_image for every pair within the support (r + L is r - (-L)), without a
-    test per pair. Measured on a jittered 3D lattice of 30k particles, one thread: 15 ms for the bare
-    scan against 31 ms with a particle-order lookup, an activity test and a clamped slot per candidate,
-    which this form keeps out of the loop (the test of acts[t] only for inactive rows, the clamp only
-    where a range might not fit); on the 3D dam break (periodic depth) the per-pair image cost 5 of 28 ms.
+    test per pair. The particle-order lookup, the activity test and the clamped slot stay out of the loop
+    (the test of acts[t] only for inactive rows, the clamp only where a range might not fit): with them
+    per candidate the scan took twice as long (docs/notes/constants.md).
     A neighbour cell whose box lies at least the support from x_s holds no candidate, so it is not scanned:
     a row of cells whose gap to x_s across the other axes is that far (a corner row of cells, 1 - pi/4 of
     the time), or the first or last cell of a row's range (``_gaps``: the gaps to the particle's own cell's
@@ -626,9 +625,8 @@ class VerletLists:
     rebuilds anyway and the skin only adds candidates, (1 + skin)^d of them. So a list that lasted one
     step is followed by lists without a skin (rebuilt every step that moves anything), and those by a
     skinned list again once a step moves no particle further than a quarter of skin H (the skinned list
-    would last two steps). Measured on the 3D dam break at 30k particles (DFSPH, 2 threads, one session):
-    60 steps from t = 0.006 s in 8.7 s without a skin against 12.6 s with 0.15. The choice changes which
-    candidates the loops skip, not the pairs they use."""
+    would last two steps; the timing is in docs/notes/constants.md). The choice changes which candidates
+    the loops skip, not the pairs they use."""
 
     def __init__(self, skin: float = DEFAULT_SKIN):
         self.skin = skin  # the skin of a list that lasts

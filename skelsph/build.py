@@ -152,9 +152,9 @@ def memory_limit_bytes() -> int:
         return 16 * 2**30
 
 
-def check_memory(case: Case) -> int:
+def check_memory(case: Case, refuse: bool = True) -> int:
     """Estimate the particle count from the block and container sizes before allocating; refuse a case
-    whose estimated memory exceeds the limit. Returns the estimated particle count."""
+    whose estimated memory exceeds the limit (``refuse``: else only estimate). Returns the estimated count."""
     dx = case["sph"]["spacing"]
     dim = case.dim
     n = len(case["fluid_points"])
@@ -170,7 +170,7 @@ def check_memory(case: Case) -> int:
         n += math.prod(max(round((u - l) / dx), 1) for l, u in zip(ob["lower"], ob["upper"]))
     need = estimated_bytes(n, dim, case["sph"]["support_factor"])
     limit = memory_limit_bytes()
-    if need > limit:
+    if need > limit and refuse:
         raise CaseError(case.file, "sph.spacing", dx,
                         f"about {n:.3g} particles would need an estimated {need / 2**30:.3g} GiB "
                         f"(limit {limit / 2**30:.3g} GiB; set SKELSPH_MEMORY_LIMIT to change it)")

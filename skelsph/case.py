@@ -581,7 +581,10 @@ CONVERGENCE_SCHEMA = {
     "spacings": Param("floats", doc="particle spacings (m) of the study, coarse to fine"),
     "length": Param("float", unit="m", doc="the length N = length / spacing is measured in", check=positive),
     "metrics": Param("strs", doc="validator error metrics whose observed order is reported"),
-    "tolerances": Param("table", {}, doc="{<metric>_order = {min = p}}"),
+    "tolerances": Param("table", {}, doc="{<metric>_order = {min = p}}, and for an extrapolated metric "
+                        "<metric>_extrapolated and <metric>_richardson_order"),
+    "extrapolate": Param("strs", [], doc="metrics of convergence.metrics whose limit at zero spacing is "
+                         "Richardson-extrapolated from the ladder (a signed error that converges to a plateau)"),
     "series": Param("strs", [], doc="observed quantities compared between successive resolutions (self-convergence)"),
     "series_axis": Param("str", "t", doc="the observation key the series are compared along"),
 }
@@ -597,10 +600,18 @@ def resolve_convergence(file: str, raw: dict, validator_metrics: tuple[str, ...]
     for m in conv["metrics"]:
         if m not in validator_metrics:
             raise CaseError(file, "convergence.metrics", m, f"the validator has no such metric (known: {', '.join(validator_metrics)})")
+    for m in conv["extrapolate"]:
+        if m not in conv["metrics"]:
+            raise CaseError(file, "convergence.extrapolate", m, "name a metric of convergence.metrics")
+    if conv["extrapolate"] and len(conv["spacings"]) < 3:
+        raise CaseError(file, "convergence.spacings", conv["spacings"], "a Richardson extrapolation needs three spacings")
     tols = {}
     for name, tol in conv["tolerances"].items():
-        if not name.endswith("_order") or name[: -len("_order")] not in conv["metrics"]:
-            raise CaseError(file, f"convergence.tolerances.{name}", tol, "expected <metric>_order for a metric in convergence.metrics")
+        extrapolated = any(name in (f"{m}_extrapolated", f"{m}_richardson_order") for m in conv["extrapolate"])
+        if not extrapolated and (not name.endswith("_order") or name[: -len("_order")] not in conv["metrics"]):
+            raise CaseError(file, f"convergence.tolerances.{name}", tol, "expected <metric>_order for a metric in "
+                            "convergence.metrics, or <metric>_extrapolated / <metric>_richardson_order for one in "
+                            "convergence.extrapolate")
         tols[name] = resolve_table(file, f"convergence.tolerances.{name}", tol, TOLERANCE_SCHEMA, None)
     conv["tolerances"] = tols
     return conv

@@ -70,8 +70,10 @@ def cmd_show(args) -> int:
     for metric, tol in ((v or {}).get("tolerances") or {}).items():
         bounds = " and ".join(f"{k} {tol[k]:g}" for k in ("min", "max") if tol.get(k) is not None)
         say(f"  {metric:28s} {bounds}{'   (invariant)' if tol.get('invariant') else ''}")
+    from skelsph.build import memory_limit_bytes
+
     dx, dim = case["sph"]["spacing"], case.dim
-    n = check_memory(case)
+    n = check_memory(case, refuse=False)  # show estimates a case this machine cannot run, and says so
     n_fluid = len(case["fluid_points"]) + sum(
         math.prod(max(round((u - lo) / dx), 0) for lo, u in zip(b["lower"], b["upper"])) for b in case["fluid_blocks"])
     t = case["time"]
@@ -85,6 +87,9 @@ def cmd_show(args) -> int:
         dt, how = None, ""
     say(f"particles: about {n_fluid} fluid, {n} in all (fluid blocks and points: cases placed by the control "
           f"fit count theirs at build); memory about {estimated_bytes(n, dim, case['sph']['support_factor']) / 2**20:.0f} MiB")
+    if estimated_bytes(n, dim, case["sph"]["support_factor"]) > memory_limit_bytes():
+        say(f"memory: more than this machine's limit ({memory_limit_bytes() / 2**30:.3g} GiB): `skelsph run` refuses "
+            "it here (SKELSPH_MEMORY_LIMIT changes the limit)")
     if dt:
         steps = t["end"] / dt
         at_least = "" if t["step"] == "fixed" else "at least "

@@ -9,7 +9,9 @@ every run's metrics.json as ``validator_info``), so both methods' errors, orders
 one convergence.json, and ``figures.convergence_figure`` draws error against resolution and against
 wall time for both.
 
-``[convergence.tolerances]`` may bound the orders: ``<metric>_order = { min = 0.8 }``.
+``[convergence.tolerances]`` may bound the orders: ``<metric>_order = { min = 0.8 }``. A metric named in
+``extrapolate`` (a signed error that levels off, e.g. an impact's lateness) is fitted as e0 + C dx^p over
+the ladder (``richardson``); ``<metric>_extrapolated`` and ``<metric>_richardson_order`` bound e0 and p.
 """
 
 from __future__ import annotations
@@ -69,19 +71,51 @@ def run_convergence(name: str, out: str | Path, overrides: dict | None = None, j
         gm = [row for row in grid if m in row.get("errors", {})]
         grid_order = eulerian.observed_order([g["cells"] for g in gm], [g["errors"][m] for g in gm]) if gm else None
         orders[m] = {"sph": sph_order, "grid": grid_order}
+    extrapolated = {}
+    for m in conv["extrapolate"]:
+        order, limit = richardson(spacings, [row["errors"][m] for row in sph])
+        extrapolated[m] = {"spacings": spacings, "values": [row["errors"][m] for row in sph],
+                           "richardson_order": order, "extrapolated": limit}
     checks = {}
     for key, tol in conv["tolerances"].items():
-        value = orders[key[: -len("_order")]]["sph"]
+        m = next((m for m in extrapolated if key in (f"{m}_extrapolated", f"{m}_richardson_order")), None)
+        value = (extrapolated[m][key[len(m) + 1:]] if m is not None else orders[key[: -len("_order")]]["sph"])
         ok = math.isfinite(value) and (tol["min"] is None or value >= tol["min"]) and (tol["max"] is None or value <= tol["max"])
         checks[key] = {"value": value, "tolerance": tol, "passed": bool(ok)}
     summary = {"case": base.name, "variant": variant, "length": conv["length"], "metrics": conv["metrics"], "sph": sph,
-               "grid": grid, "orders": orders, "checks": checks,
+               "grid": grid, "orders": orders, "extrapolated": extrapolated, "checks": checks,
                "self_convergence": self_convergence(dirs, sizes, conv["series"], conv["series_axis"]),
                "passed": all(c["passed"] for c in checks.values())}
     write_json(out / "convergence.json", summary)
 
     summary["figure"] = str(convergence_figure(summary, out))
     return summary
+
+
+def richardson(spacings: list[float], values: list[float]) -> tuple[float, float]:
+    """Fit e(dx) = e0 + C dx^p to a ladder of three or more spacings (least squares; exact for three) and
+    return (p, e0): the observed order and the value extrapolated to dx -> 0 (Richardson 1911; Roache
+    1998 §5 for unequal ratios). p is searched in [-4, 8]: a ladder that moves away as dx falls has
+    p <= 0, and then no limit (e0 nan)."""
+    import numpy as np
+    from scipy.optimize import minimize_scalar
+
+    h, e = np.asarray(spacings, float), np.asarray(values, float)
+    if len(h) < 3 or not np.all(np.isfinite(e)):
+        return math.nan, math.nan
+    h = h / h.max()  # the fit is scale-free in dx
+
+    def fit(p: float):
+        basis = np.column_stack([np.ones_like(h), h ** p])
+        coef, *_ = np.linalg.lstsq(basis, e, rcond=None)
+        return coef, float(np.sum((basis @ coef - e) ** 2))
+
+    grid = np.linspace(-4.0, 8.0, 241)
+    grid = grid[np.abs(grid) > 1e-9]
+    start = grid[int(np.argmin([fit(p)[1] for p in grid]))]
+    best = minimize_scalar(lambda p: fit(p)[1], bounds=(max(start - 0.05, -4.0), min(start + 0.05, 8.0)), method="bounded")
+    p = float(best.x)
+    return (p, float(fit(p)[0][0])) if p > 0 else (p, math.nan)
 
 
 def self_convergence(dirs: list[Path], sizes: list[float], series: list[str], axis: str) -> dict:
@@ -137,8 +171,13 @@ def print_convergence(summary: dict) -> None:
     for m, o in summary["orders"].items():
         g = "-" if o["grid"] is None else f"{o['grid']:.2f}"
         print(f"  {m:32s} SPH {o['sph']:.2f}   py-pde {g}")
+    for m, x in (summary.get("extrapolated") or {}).items():
+        ladder = ", ".join(f"dx {s:.4g}: {v:.4g}" for s, v in zip(x["spacings"], x["values"]))
+        print(f"  {m}: {ladder}; Richardson order {x['richardson_order']:.2f}, at dx -> 0 {x['extrapolated']:.4g}")
     for key, c in summary["checks"].items():
-        print(f"  {key}: {c['value']:.3g} {'PASS' if c['passed'] else 'FAIL'} (min {c['tolerance']['min']})")
+        tol = c["tolerance"]
+        bounds = " and ".join(f"{b} {tol[b]:g}" for b in ("min", "max") if tol.get(b) is not None)
+        print(f"  {key}: {c['value']:.3g} {'PASS' if c['passed'] else 'FAIL'} ({bounds})")
     if summary.get("self_convergence"):
         print("self-convergence (mean |y_finer - y_coarser| between successive resolutions, N of the finer)")
         for key, sc in summary["self_convergence"].items():

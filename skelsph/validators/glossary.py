@@ -43,6 +43,9 @@ METRICS: dict[str, tuple[str, str]] = {
     # impact_pressure (one of each per probe)
     "impact_time_<probe>": ("1", "T = t sqrt(g/H) at which the probe's p / (rho0 g H) first reaches the impact threshold"),
     "impact_time_rel_error_<probe>": ("1", "|T_impact_sim / T_impact_data - 1| at the probe"),
+    "impact_lateness_<probe>": ("1", "T_impact_sim / T_impact_data - 1 at the probe (signed: > 0 late)"),
+    "pressure_impulse_<probe>": ("1", "integral of p / (rho0 g H) over T in the impulse window from the probe's impact"),
+    "pressure_impulse_rel_error_<probe>": ("1", "|impulse_sim / impulse_data - 1| at the probe (each from its own impact)"),
     "first_peak_<probe>": ("1", "largest p / (rho0 g H) at the probe within the peak window after its impact"),
     "first_peak_rel_error_<probe>": ("1", "|first peak_sim / first peak_data - 1| at the probe"),
     "pressure_mean_abs_error_<probe>": ("1", "mean |P_sim - P_data| at the data's times from the data's impact on"),

@@ -61,6 +61,38 @@ def impact_time(t: np.ndarray, p: np.ndarray, threshold: float) -> float:
     return float(t[above[0]]) if len(above) else math.nan
 
 
+def record_interval(t: np.ndarray, t_impact: float, window: float) -> float:
+    """The record's own sampling interval where it matters: the median spacing of its samples within
+    ``window`` after its impact (the whole record's median where fewer than two lie there)."""
+    sel = t[(t >= t_impact) & (t <= t_impact + window)] if math.isfinite(t_impact) else t
+    return float(np.median(np.diff(sel if len(sel) >= 3 else t)))
+
+
+def box_filter(t: np.ndarray, p: np.ndarray, width: float) -> np.ndarray:
+    """p averaged over [t - width/2, t + width/2] (the piecewise-linear series' integral over the window,
+    clipped at the ends): what a sensor that integrates over one sampling interval reads."""
+    if width <= 0 or len(t) < 2:
+        return p.copy()
+    from scipy.integrate import cumulative_trapezoid
+
+    c = cumulative_trapezoid(p, t, initial=0.0)
+    lo, hi = np.maximum(t - width / 2, t[0]), np.minimum(t + width / 2, t[-1])
+    span = hi - lo
+    out = (np.interp(hi, t, c) - np.interp(lo, t, c)) / np.where(span > 0, span, 1.0)
+    return np.where(span > 0, out, p)
+
+
+def impulse(t: np.ndarray, p: np.ndarray, t_impact: float, window: float) -> float:
+    """The pressure impulse of the first impact: the integral of p over [t_impact, t_impact + window]
+    (the series piecewise linear; nan without an impact or when the series ends inside the window)."""
+    if not math.isfinite(t_impact) or t_impact + window > t[-1] + 1e-12:
+        return math.nan
+    from scipy.integrate import cumulative_trapezoid
+
+    c = cumulative_trapezoid(p, t, initial=0.0)
+    return float(np.interp(t_impact + window, t, c) - np.interp(t_impact, t, c))
+
+
 def first_peak(t: np.ndarray, p: np.ndarray, t_impact: float, window: float) -> float:
     """The largest value of ``p`` within ``window`` after ``t_impact`` (nan without an impact)."""
     if not math.isfinite(t_impact):
@@ -75,9 +107,14 @@ class ImpactPressure(Validator):
 
     Times are T = t sqrt(g/H), pressures P = p / (rho0 g H), H = ``column_height``. Each probe is a
     point on the face; the run samples it every ``time.observe_interval`` (probe_pressure: the SPH
-    interpolation of the fluid's pressure, 0 when dry). Per probe <name>:
+    interpolation of the fluid's pressure, 0 when dry). The simulated series is first averaged over the
+    record's own sampling interval after its impact (``filter = "record"``: box_filter, record_interval),
+    so both sides are read at the same resolution. Per probe <name>:
       impact_time_<name>           T at which P first reaches ``impact_threshold``
       impact_time_rel_error_<name> |T_sim / T_data - 1|, the data's impact found the same way
+      impact_lateness_<name>       T_sim / T_data - 1 (signed: > 0 late; the convergence ladder's metric)
+      pressure_impulse_<name>      the integral of P over ``impulse_window`` (s) from the probe's own impact
+      pressure_impulse_rel_error_<name> |I_sim / I_data - 1|: what a 4-sample rise can judge (a peak it cannot)
       first_peak_<name>            max P within ``peak_window`` after the impact
       first_peak_rel_error_<name>  |P_sim / P_data - 1| of the first peaks
       pressure_mean_abs_error_<name> mean |P_sim - P_data| at the data's times from its impact to the end
@@ -96,9 +133,13 @@ class ImpactPressure(Validator):
                                   "probes' noise, below the first rise", check=positive),
         "peak_window": Param("float", 0.5, doc="the first peak is the max within this long after the impact "
                              "(T units)", check=positive),
+        "impulse_window": Param("float", 0.1, "s", "the pressure impulse integrates over this long after the "
+                                "impact", check=positive),
+        "filter": Param("str", "record", doc="record: average the simulated series over the record's sampling "
+                        "interval after its impact; none: read it as sampled", choices=("record", "none")),
     }
-    base_metrics = ("impact_time", "impact_time_rel_error", "first_peak", "first_peak_rel_error",
-                    "pressure_mean_abs_error")
+    base_metrics = ("impact_time", "impact_time_rel_error", "impact_lateness", "pressure_impulse",
+                    "pressure_impulse_rel_error", "first_peak", "first_peak_rel_error", "pressure_mean_abs_error")
 
     @classmethod
     def metric_names(cls, params: dict) -> tuple[str, ...]:
@@ -142,14 +183,22 @@ class ImpactPressure(Validator):
         T = np.array([h["T"] for h in history])
         out = {}
         thr, window = self.params["impact_threshold"], self.params["peak_window"]
+        span = self.params["impulse_window"] * self._time_scale  # T units
         for name, (_, data) in self._probes.items():
             P = np.array([h[f"P_{name}"] for h in history])
             Td, Pd = data[:, 0], data[:, 1]
-            ti, ti_d = impact_time(T, P, thr), impact_time(Td, Pd, thr)
+            ti_d = impact_time(Td, Pd, thr)
+            if self.params["filter"] == "record":
+                P = box_filter(T, P, record_interval(Td, ti_d, span))
+            ti = impact_time(T, P, thr)
             pk, pk_d = first_peak(T, P, ti, window), first_peak(Td, Pd, ti_d, window)
+            imp, imp_d = impulse(T, P, ti, span), impulse(Td, Pd, ti_d, span)
             after = (Td >= ti_d) & (Td <= T.max())
             out[f"impact_time_{name}"] = ti
             out[f"impact_time_rel_error_{name}"] = abs(ti / ti_d - 1.0) if math.isfinite(ti) else math.inf
+            out[f"impact_lateness_{name}"] = ti / ti_d - 1.0 if math.isfinite(ti) else math.inf
+            out[f"pressure_impulse_{name}"] = imp
+            out[f"pressure_impulse_rel_error_{name}"] = abs(imp / imp_d - 1.0) if math.isfinite(imp) else math.inf
             out[f"first_peak_{name}"] = pk
             out[f"first_peak_rel_error_{name}"] = abs(pk / pk_d - 1.0) if math.isfinite(pk) else math.inf
             out[f"pressure_mean_abs_error_{name}"] = (float(np.mean(np.abs(np.interp(Td[after], T, P) - Pd[after])))

@@ -64,7 +64,9 @@ def _evaluate(transform):
     history = [{"t": x / v._time_scale, "T": x} for x in T]
     for name, (_, data) in v._probes.items():
         td, pd = transform(data[:, 0], data[:, 1])
-        P = pd[np.clip(np.searchsorted(td, T, side="right") - 1, 0, None)]  # held from each sample (a dense record)
+        held = pd[np.clip(np.searchsorted(td, T, side="right") - 1, 0, None)]
+        # a dense record: the samples held up to the impact (so the rise starts at its sample), linear after
+        P = np.where(T < impact_time(td, pd, 0.25), held, np.interp(T, td, pd))
         for h, val in zip(history, P):
             h[f"P_{name}"] = float(val)
     sim = SimpleNamespace(n_wall_crossings=0, n_wall_penetrations=0)
@@ -76,17 +78,41 @@ def _evaluate(transform):
 def test_the_measured_series_passes_its_own_gates():
     verdicts = _evaluate(lambda t, p: (t, p))
     assert all(ok for _, ok in verdicts.values()), verdicts
-    assert all(value < 0.01 for value, _ in verdicts.values())
+    # the record read through its own filter: averaging over one sampling interval moves part of the rise
+    # before the impact sample (P3's interval is 0.063 in T), a few per cent of the impulse
+    assert all(value < 0.03 for value, _ in verdicts.values()), verdicts
 
 
 @pytest.mark.parametrize("wrong,failing", [
-    (lambda t, p: (t * 1.1, p), "impact_time_rel_error"),     # the front 10 % too slow
-    (lambda t, p: (t, p * 1.5), "first_peak_rel_error"),      # impacts 50 % too hard
-    (lambda t, p: (t, p * 0.5), "first_peak_rel_error"),      # and 50 % too soft
+    (lambda t, p: (t, p * 1.5), "pressure_impulse_rel_error"),      # impacts 50 % too hard
+    (lambda t, p: (t, p * 0.5), "pressure_impulse_rel_error"),      # and 50 % too soft
+    (lambda t, p: (t, np.where(t > 1.75, 0.2 * p, p)), "pressure_impulse_rel_error_P1"),  # a spike, no load after
 ])
 def test_wrong_physics_fails_the_gates(wrong, failing):
     verdicts = _evaluate(wrong)
     assert not any(ok for k, (_, ok) in verdicts.items() if k.startswith(failing)), verdicts
+
+
+@pytest.mark.parametrize("ladder, passes", [
+    ([0.067, 0.058, 0.052], True),    # converging (order 1.5 in dx) towards about 3 % late
+    ([0.120, 0.101, 0.090], False),   # converging, but towards 7 % late: a model error resolution will not close
+    ([0.040, 0.055, 0.075], False),   # moving away as dx falls: no limit (order <= 0)
+])
+def test_the_impact_time_is_judged_by_its_richardson_limit(ladder, passes):
+    """The case's [convergence] gates on its dx ladder: the lateness at dx -> 0 within 5 % and a positive
+    order; a per-tier lateness is only reported."""
+    import math
+
+    from skelsph.studies.convergence import richardson
+
+    case = load_case("dam_break_obstacle_3d", tier="coarse")
+    conv = case["convergence"]
+    order, limit = richardson(conv["spacings"], ladder)
+    tol = conv["tolerances"]
+    ok = (math.isfinite(limit) and tol["impact_lateness_P1_extrapolated"]["min"] <= limit
+          <= tol["impact_lateness_P1_extrapolated"]["max"] and order >= tol["impact_lateness_P1_richardson_order"]["min"])
+    assert ok is passes, (order, limit)
+    assert "impact_time_rel_error_P1" not in case["validation"]["tolerances"]
 
 
 def test_its_state_goes_into_a_checkpoint():

@@ -46,7 +46,7 @@ class BoundaryAdami2012:
     def wall_pressure(self, ctx, fluid_density, fluid_pressure, body_force: bool = True):
         """A copy of ``fluid_pressure`` (Pa) with the wall entries of Adami eq. 27 (0 without a fluid
         neighbour); ``body_force = False`` drops the (g - a_w) term (a pressure that balances no body force,
-        as the divergence pressure of reference.dfsph)."""
+        as the divergence pressure of reference.steppers.dfsph)."""
         w, f, r_wf, dist = self._wall_fluid_pairs(ctx)
         n = ctx.state.n
         W = ctx.density_kernel.value(dist)

@@ -215,12 +215,12 @@ class StepContext:
         lap = pairs.sum(Vj * kernel.laplacian(pairs.distance), self_volume * kernel.laplacian(zero)[0])
         return c, normal, lap
 
-    # ---- operators of the incompressible solver (reference.dfsph; formulas there) --------------------
+    # ---- operators of the incompressible solver (reference.steppers.dfsph; formulas there) --------------------
     @cached_property
     def dfsph_density(self) -> np.ndarray:
         """(n,) the DFSPH solver's rho_i, kg/m^3 (wall rows unused): the summation density rho_i = sum_j m_j
         W_ij (self included) over fluid and wall neighbours; with the continuity density form, the fluid rows
-        are the integrated density of the state instead (reference.dfsph: the free surface)."""
+        are the integrated density of the state instead (reference.steppers.dfsph: the free surface)."""
         self._mark("dfsph_density")
         st, pairs = self.state, self.pairs
         w0 = float(self.density_kernel.value(np.zeros(1))[0])

@@ -60,14 +60,14 @@ def step_symplectic_euler(sim, t_limit: float) -> float:
         # d rho/dt with the new velocities v^{n+1} on the pairs of x^n: the symplectic partner of the
         # kick (with v^n it would be forward Euler on the acoustic oscillator, which is unstable)
         state.density += dt * ctx.density_rate
-    _scalar(sim, ctx, dt)  # from x^n, before the drift
+    integrate_scalar(sim, ctx, dt)  # from x^n, before the drift
     state.position += dt * state.velocity  # walls move with their prescribed velocity
-    _shift(sim, ctx, state.velocity)
+    apply_shifts(sim, ctx, state.velocity)
     state.time += dt
     return dt
 
 
-def _scalar(sim, ctx, dt) -> None:
+def integrate_scalar(sim, ctx, dt) -> None:
     """Passive scalar (forward Euler from this step's pairs): effects whose ``scalar_rate`` is not None."""
     for effect in sim.effects:
         rate = effect.scalar_rate(ctx)
@@ -75,7 +75,7 @@ def _scalar(sim, ctx, dt) -> None:
             sim.state.scalar += dt * rate
 
 
-def _shift(sim, ctx, velocity: np.ndarray) -> None:
+def apply_shifts(sim, ctx, velocity: np.ndarray) -> None:
     """Effects that move particles after the drift (particle shifting) do it here, from this step's pairs;
     they may correct ``velocity`` (the integrator's current one) to the shifted positions."""
     for effect in sim.effects:
@@ -96,9 +96,9 @@ def step_leapfrog_kdk(sim, t_limit: float) -> float:
     sim.stats.dt_chosen = dt
     dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
     v_half = state.velocity + 0.5 * dt * a0  # a and d rho/dt are zero on walls: only fluid is kicked
-    _scalar(sim, ctx0, dt)
+    integrate_scalar(sim, ctx0, dt)
     state.position += dt * v_half
-    _shift(sim, ctx0, v_half)
+    apply_shifts(sim, ctx0, v_half)
     state.time += dt
     state.velocity = v_half + 0.5 * dt * a0  # predictor v* for velocity-dependent forces
     if continuity:

@@ -1,6 +1,6 @@
 """The linear moving-least-squares fit of a fluid field over each particle's fluid neighbours.
 
-Used by reference.dfsph to filter its density solve's source (``source_filter = "linear_fit"``, see that
+Used by reference.steppers.dfsph to filter its density solve's source (``source_filter = "linear_fit"``, see that
 module). For a fluid particle i and the fluid particles j within the support (j = i included), with
 kernel weights W_ij = W(|x_i - x_j|) and the basis P_ij = [1, (x_j - x_i) / h] (h the support radius, so
 the entries of M are of one order of magnitude), the fit f(x) = a + b . (x - x_i) minimising

@@ -1,6 +1,6 @@
 """The Simulation: a particle state, its settings, effects, constraints and integrator, and one step.
 
-    dt    = integrator(sim, t_limit)     # reference.integrate: accelerations, time step, kick, drift
+    dt    = stepper.step(sim, t_limit)   # reference.steppers: accelerations, time step, kick, drift
     penetrations |= fluid beyond a wall  # what the walls let through, before any constraint acts
     state <- constraints(state)          # wall collision (optional), domain box
     crossings |= fluid beyond a wall     # what remains beyond it (0 by construction with wall collision)
@@ -15,13 +15,14 @@ are explicit arrays, not a pickle of the object graph.
 from __future__ import annotations
 
 import math
+from collections.abc import MutableMapping
 from dataclasses import dataclass
 from time import perf_counter
 
 import numpy as np
 
 from .context import SPHSettings, StepContext
-from .integrate import INTEGRATORS, rebuild_leapfrog_cache
+from .integrate import rebuild_leapfrog_cache
 from .observables import wall_crossings
 from .state import ParticleState
 
@@ -29,14 +30,17 @@ from .state import ParticleState
 @dataclass
 class SimulationInfo:
     """What an effect may need to know when it is built: dimension, rest density (kg/m^3), support
-    radius (m), initial particle spacing (m) and the name of the density kernel (its lattice sum sets the
-    particle mass, m = rho0 / sum_j W_ij on the lattice)."""
+    radius (m), initial particle spacing (m), the name of the density kernel (its lattice sum sets the
+    particle mass, m = rho0 / sum_j W_ij on the lattice) and ``fit_cache``: a mapping in which the
+    skeletal control memoises each keyframe's skeleton and RBF fit (a pure function of its key), given by
+    whoever builds the simulation (None: the control's own per-process memo)."""
 
     dim: int
     rest_density: float
     support_radius: float
     spacing: float
     density_kernel: str = "wendland_c2"
+    fit_cache: MutableMapping | None = None
 
 
 class SimulationStats:
@@ -102,20 +106,20 @@ class Simulation:
     container_upper, walled sides[, obstacle boxes]) or None; fluid found beyond a walled side or inside
     an obstacle is recorded in ``crossed``.
     context_class: the StepContext a variant compiles parts of; implementations: which code runs each effect.
-    pressure_solver: None (the pressure comes from the EOS and a pressure effect) or an incompressible
-    solver (reference.dfsph.DivergenceFreeSPH), whose step is then the integrator.
+    stepper: how one step advances (reference.steppers: the weakly compressible integrators or DFSPH);
+    ``pressure_solver`` is the stepper when it solves for the pressure, else None.
     """
 
     def __init__(self, state: ParticleState, settings: SPHSettings, effects, constraints, time_settings: dict,
-                 integrator: str, spacing: float, walls=None, context_class=StepContext,
-                 implementations: dict | None = None, variant: str = "reference", pressure_solver=None):
+                 stepper, spacing: float, walls=None, context_class=StepContext,
+                 implementations: dict | None = None, variant: str = "reference"):
         self.state = state
         self.settings = settings
         self.effects = effects
         self.constraints = constraints
         self.time_settings = time_settings
-        self.pressure_solver = pressure_solver
-        self.integrator = INTEGRATORS[integrator] if pressure_solver is None else pressure_solver.step
+        self.stepper = stepper
+        self.pressure_solver = stepper if stepper.incompressible else None
         self.spacing = spacing
         self.context_class = context_class
         self.implementations = implementations or {e.name: "reference" for e in effects}
@@ -132,7 +136,7 @@ class Simulation:
     def step(self, t_limit: float) -> float:
         """One step, never past ``t_limit`` (s); returns the step taken (s)."""
         t0 = perf_counter()
-        dt = self.integrator(self, t_limit)
+        dt = self.stepper.step(self, t_limit)
         st = self.stats
         st.limit_counts[st.limit] = st.limit_counts.get(st.limit, 0) + 1
         st.smallest_dt = min(st.smallest_dt, st.dt_chosen)

@@ -15,7 +15,7 @@ import numpy as np
 from reference.boundaries import BOUNDARIES
 from reference.constraints import DomainBox, WallCollision
 from reference.context import SPHSettings
-from reference.dfsph import DivergenceFreeSPH
+from reference.steppers import STEPPERS
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.params import CaseError, EffectParamError
@@ -278,9 +278,11 @@ def _check_published(case: Case, control) -> None:
                         f"the published method's pressure comes from an equation of state; name another method in {where}")
 
 
-def build(case: Case, variant: str = "reference", fallback: bool = False) -> Simulation:
+def build(case: Case, variant: str = "reference", fallback: bool = False, fit_cache=None) -> Simulation:
     """A ready-to-run Simulation of ``case`` with the named variant (``variants.VARIANTS``: reference,
-    numba, numba_fastmath, numba_float32). ``fallback`` lets the reference run the effects a variant lacks."""
+    numba, numba_fastmath, numba_float32). ``fallback`` lets the reference run the effects a variant lacks.
+    ``fit_cache``: the mapping the keyframe skeletons and fits are memoised in (default: the folder of
+    ``$SKELSPH_SKELETON_CACHE``, shared between a build's processes, skelsph.skeleton_cache)."""
     try:
         impl = get_variant(variant)
     except KeyError:
@@ -288,7 +290,8 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     check_memory(case)  # before anything large is allocated
     from skelsph import skeleton_cache
 
-    skeleton_cache.install()  # keyframe fits shared between the processes of a build ($SKELSPH_SKELETON_CACHE)
+    if fit_cache is None:
+        fit_cache = skeleton_cache.fit_cache()  # keyframe fits shared between the processes of a build
     if case["time"]["step"] == "adaptive" and not case["effects"] and not math.isfinite(case["time"]["max_dt"]):
         raise CaseError(case.file, "time.step", "adaptive", "no effect is declared, so nothing limits an adaptive "
                         "step: set time.step = 'fixed' and time.dt, or time.max_dt")
@@ -303,7 +306,7 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     eos_cls = EQUATIONS_OF_STATE[eos_params.pop("type")]
     eos = eos_cls(rest_density=rho0, **eos_params)
     info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
-                          density_kernel=sph["density_kernel"])
+                          density_kernel=sph["density_kernel"], fit_cache=fit_cache)
     effects = []
     for e in case["effects"]:
         try:
@@ -352,10 +355,8 @@ def build(case: Case, variant: str = "reference", fallback: bool = False) -> Sim
     effects, constraints, context_class, implementations = impl.prepare(effects, constraints, info, fallback)
     obstacles = [(np.array(o["lower"]), np.array(o["upper"])) for o in case["obstacles"]]
     walls = None if b is None else (np.array(b["container_lower"]), np.array(b["container_upper"]), b["walls"], obstacles)
-    solver = None
     ps = case.data.get("pressure_solver") or {"type": "weakly_compressible"}  # older resolved cases lack it
-    if ps["type"] == "dfsph":
-        solver = DivergenceFreeSPH(ps, rho0, dx, density_kernel, dim)
-    return Simulation(state, settings, effects, constraints, case["time"], case["time"]["integrator"], dx,
-                      walls=walls, context_class=context_class, implementations=implementations, variant=variant,
-                      pressure_solver=solver)
+    stepper = STEPPERS[ps["type"]](ps, rho0, dx, density_kernel, dim, integrator=case["time"]["integrator"],
+                                   parts=impl.stepper_parts(ps["type"]))
+    return Simulation(state, settings, effects, constraints, case["time"], stepper, dx, walls=walls,
+                      context_class=context_class, implementations=implementations, variant=variant)

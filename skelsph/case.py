@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from reference.boundaries import BOUNDARIES
-from reference.dfsph import PARAMETERS as PRESSURE_SOLVER_PARAMETERS
+from reference.steppers.dfsph import PARAMETERS as PRESSURE_SOLVER_PARAMETERS
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.integrate import INTEGRATORS
@@ -135,7 +135,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "count": Param("str", "threshold", doc="threshold (the level above) or fit: the sum of the fit's counts "
                        "n_i, on the lattice cells of highest rho^ (the paper)", choices=("threshold", "fit")),
     },
-    "pressure_solver": PRESSURE_SOLVER_PARAMETERS,  # reference.dfsph: weakly_compressible (default) or dfsph
+    "pressure_solver": PRESSURE_SOLVER_PARAMETERS,  # reference.steppers.dfsph: weakly_compressible (default) or dfsph
     "validation": {
         "type": Param("str", doc="validator name (skelsph.validators)"),
         "tolerances": Param("table", {}),
@@ -560,11 +560,13 @@ PRESSURE_EFFECTS = ("pressure_monaghan1992", "pressure_mueller2003")
 
 
 def resolve_pressure_solver(file: str, raw: dict, out: dict) -> dict:
-    """[pressure_solver]: the weakly compressible default, or DFSPH (reference.dfsph), which brings its
+    """[pressure_solver]: the weakly compressible default, or DFSPH (reference.steppers.dfsph), which brings its
     own pressure, its own scheme (symplectic Euler around its two solves); its rho is the summation density or, with
-    sph.density = 'continuity', the integrated one (reference.dfsph)."""
+    sph.density = 'continuity', the integrated one (reference.steppers.dfsph)."""
+    from reference.steppers import STEPPERS
+
     ps = resolve_table(file, "pressure_solver", raw, SCHEMA["pressure_solver"], out["case"]["dimension"])
-    if ps["type"] != "dfsph":
+    if not STEPPERS[ps["type"]].incompressible:
         return ps
     for e in out["effects"]:
         if e["type"] in PRESSURE_EFFECTS:

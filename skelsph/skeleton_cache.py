@@ -1,12 +1,12 @@
 """A folder of keyframe skeletons and RBF fits shared by the processes of one build (report, tests).
 
 The skeletal-control effect keeps each keyframe's skeleton and fit, a pure function of the target and
-the control's parameters, in a per-process memo (``reference.effects.skeletal_control._SKELETONS``,
-keyed by those inputs). The report runs the same hand in several processes (its best configuration,
-the claims' uniform-gain run, ...), and each would fit it again: 10-30 s per keyframe for a hand. When
-the environment names a folder (``SKELSPH_SKELETON_CACHE``), ``install`` replaces that memo by a mapping
-that also reads and writes the folder, one pickle per key, so a fit made by one process is loaded by the
-others. A file's name is the SHA-256 of the key and of the sources of ``reference/control`` (a changed
+the control's parameters, in the fit cache its simulation is built with (``SimulationInfo.fit_cache``,
+keyed by those inputs; without one, a per-process memo of its own). The report runs the same hand in
+several processes (its best configuration, the claims' uniform-gain run, ...), and each would fit it
+again: 10-30 s per keyframe for a hand. When the environment names a folder (``SKELSPH_SKELETON_CACHE``),
+``fit_cache`` gives the build a mapping that also reads and writes the folder, one pickle per key, so a
+fit made by one process is loaded by the others. A file's name is the SHA-256 of the key and of the sources of ``reference/control`` (a changed
 skeleton or fit code never reads an old file). The fit's timings travel with it: the set-up seconds a run
 reports are those of the fit when it was made, and ``fits_reused`` counts the keyframes it did not make
 (as for the in-process memo). The report uses a folder inside its runs folder; tests, one per session.
@@ -85,17 +85,20 @@ class FolderMemo(MutableMapping):
         return len(self.memory)
 
 
-def install() -> None:
-    """Back the skeletal-control memo by the folder ``$SKELSPH_SKELETON_CACHE`` (no-op when unset)."""
+_MEMOS: dict[Path, FolderMemo] = {}  # one per folder in this process: its memory serves every build
+
+
+def fit_cache() -> FolderMemo | None:
+    """The fit cache a build passes to its simulation (SimulationInfo.fit_cache): the folder named by
+    ``$SKELSPH_SKELETON_CACHE``, read and written through one memo per folder; None when unset (the
+    control then keeps its own per-process memo)."""
     folder = os.environ.get(ENV)
     if not folder:
-        return
-    from reference.effects import skeletal_control
-
-    memo = skeletal_control._SKELETONS
-    if isinstance(memo, FolderMemo) and memo.folder == Path(folder):
-        return
-    skeletal_control._SKELETONS = FolderMemo(Path(folder), memo.memory if isinstance(memo, FolderMemo) else memo)
+        return None
+    folder = Path(folder)
+    if folder not in _MEMOS:
+        _MEMOS[folder] = FolderMemo(folder)
+    return _MEMOS[folder]
 
 
 def share_in(folder: Path) -> None:

@@ -42,6 +42,10 @@ class Variant(Protocol):
     def prepare(self, effects: list, constraints: list, info, fallback: bool) -> tuple[list, list, type, dict]:
         """(effects, constraints, StepContext class, {effect name: which code runs it})."""
 
+    def stepper_parts(self, stepper: str) -> dict:
+        """The compiled parts this variant gives the stepper named ``stepper`` (reference.steppers), e.g.
+        DFSPH's Jacobi loop: {} where it has none (the stepper runs the reference's)."""
+
     def set_threads(self, threads: int) -> int:
         """Use ``threads`` threads (clipped to what the variant can use); returns the count in force."""
 
@@ -75,6 +79,9 @@ class ReferenceVariant:
 
     def prepare(self, effects, constraints, info, fallback):
         return effects, constraints, StepContext, {e.name: "reference" for e in effects}
+
+    def stepper_parts(self, stepper):
+        return {}
 
     def set_threads(self, threads):
         return 1
@@ -112,7 +119,10 @@ class CompiledVariant:
     def prepare(self, effects, constraints, info, fallback):
         m = self.module
         effects, implementations = m.adapt(effects, info, fallback)
-        return effects, m.adapt_constraints(constraints), m.NumbaStepContext, implementations
+        return effects, m.adapt_constraints(constraints), m.NumbaStepContext.for_simulation(), implementations
+
+    def stepper_parts(self, stepper):
+        return self.module.STEPPER_PARTS.get(stepper, {})
 
     def set_threads(self, threads):
         import numba

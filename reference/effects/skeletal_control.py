@@ -78,8 +78,9 @@ from .base import Effect
 
 # A keyframe's skeleton and RBF fit are a pure function of its target and the parameters above: a process
 # that builds the same case again (a companion run without control, an equivalence test) reuses them.
-# The skeletons are never modified (the motion copies their positions).
-_SKELETONS: dict[str, object] = {}
+# The skeletons are never modified (the motion copies their positions). This is the memo of a simulation
+# built without one of its own (SimulationInfo.fit_cache); nothing outside this module replaces it.
+PROCESS_FITS: dict[str, object] = {}
 
 METHODS = ("published", "skeletal", "distance_field", "volume_sampling")
 FIELD_CUTOFF = 3.0  # RBF terms beyond FIELD_CUTOFF r_c are dropped (exp(-9) ~ 1e-4 of the peak)
@@ -153,6 +154,7 @@ class SkeletalControl(Effect):
     def __init__(self, params, sim):
         super().__init__(params, sim)
         p = params
+        self._fits = sim.fit_cache if getattr(sim, "fit_cache", None) is not None else PROCESS_FITS
         self.W_a, self.W_v = p["attraction_weight"], p["velocity_weight"]
         check_method(p)
         self.method = p["method"]
@@ -195,7 +197,7 @@ class SkeletalControl(Effect):
                     lattice = json.dumps(["count", count])
                 key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
                                  sort_keys=True, default=str)
-                self.fits_reused += key in _SKELETONS
+                self.fits_reused += key in self._fits
                 if volume:
                     build = (lambda t: volume_sampling(t, spacing, sim.rest_density, spacing_for_count(t, count, spacing))) \
                         if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, sim.rest_density, lattice))
@@ -220,15 +222,14 @@ class SkeletalControl(Effect):
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
         self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
 
-    @staticmethod
-    def _built(key: str, build, spec: dict, dim: int):
-        """The skeleton memoised under ``key`` (_SKELETONS), built from the target ``spec`` if absent."""
-        if key not in _SKELETONS:
+    def _built(self, key: str, build, spec: dict, dim: int):
+        """The skeleton memoised under ``key`` (in the simulation's fit cache), built from ``spec`` if absent."""
+        if key not in self._fits:
             target = make_target(spec, dim)
             if target.dim != dim:
                 raise ValueError(f"a {target.dim}D target in a {dim}D case")
-            _SKELETONS[key] = build(target)
-        return _SKELETONS[key]
+            self._fits[key] = build(target)
+        return self._fits[key]
 
     def info(self, fluid_mass: float) -> dict:
         """Per keyframe: Reeb graph, skeletal particles, RBF fit (lambda, timings, solver agreement)

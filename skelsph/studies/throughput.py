@@ -67,7 +67,7 @@ def moving_sim(name: str, spacing: float, variant: str = "numba", overrides: dic
 def verlet_builds(sim) -> int | None:
     """Verlet list builds so far of a simulation (None where its variant keeps no lists: it searches
     every step)."""
-    lists = getattr(sim.settings, "verlet_lists", None)
+    lists = getattr(sim.context_class, "verlet", None)
     return None if lists is None else lists.builds
 
 

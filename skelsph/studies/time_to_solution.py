@@ -13,7 +13,7 @@ from and in its final state, and the rates per interacting pair (pair-steps per 
 
 Solvers on the same scene and neighbourhood (cubic spline, support 2 spacings, SPlisHSPlasH's):
   wcsph  dam_break_2d / dam_break_3d: ideal-gas EOS, Monaghan pressure, artificial viscosity, Adami walls
-  dfsph  dam_break_2d_dfsph (reference.dfsph): the same scene, effects and walls, the incompressible solver
+  dfsph  dam_break_2d_dfsph (reference.steppers.dfsph): the same scene, effects and walls, the incompressible solver
 """
 
 from __future__ import annotations

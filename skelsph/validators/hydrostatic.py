@@ -18,8 +18,10 @@ from .base import Validator, figure_for, register, wall_metrics
 
 def column_density(case_data: dict, eos):
     """rho(p) of the exact column: the case's equation of state, or rho0 for an incompressible solver
-    (pressure_solver.type = 'dfsph': p = rho0 g (H - y) exactly)."""
-    if (case_data.get("pressure_solver") or {}).get("type") == "dfsph":
+    (a stepper that solves for the pressure, reference.steppers: p = rho0 g (H - y) exactly)."""
+    from reference.steppers import STEPPERS
+
+    if STEPPERS[(case_data.get("pressure_solver") or {}).get("type", "weakly_compressible")].incompressible:
         return lambda p: np.full_like(np.asarray(p, dtype=np.float64), eos.rest_density)
     return eos.density
 
@@ -61,7 +63,7 @@ class HydrostaticExact(Validator):
                             cannot see. An incompressible solver's pressure is a Lagrange multiplier, and
                             the checkerboard kappa_i = (-1)^(i+j) of a lattice has sum_j grad W_ij
                             sin(k . x_ij) = 0 at k = pi / dx: it exerts no force and changes no density, so
-                            no density tolerance removes it; reference.dfsph's source filter keeps the
+                            no density tolerance removes it; reference.steppers.dfsph's source filter keeps the
                             solve from building it (see hydrostatic_column_2d_dfsph.toml).
     """
 

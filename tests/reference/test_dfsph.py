@@ -1,4 +1,4 @@
-"""DFSPH (reference.dfsph): its stiffness factor is the exact diagonal of the solve, its relaxation keeps
+"""DFSPH (reference.steppers.dfsph): its stiffness factor is the exact diagonal of the solve, its relaxation keeps
 the Jacobi iteration inside its stability bound, its two solves remove compression and divergence, and
 a case that asks for it is checked (no pressure effect, its own scheme)."""
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from reference.dfsph import complementarity_error, hydrostatic_kappa, jacobi_lambda_max
+from reference.steppers.dfsph import complementarity_error, hydrostatic_kappa, jacobi_lambda_max
 from reference.params import CaseError
 from reference.smoothing_kernels import make_kernel
 from skelsph.build import build

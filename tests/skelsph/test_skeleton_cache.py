@@ -37,16 +37,21 @@ def test_a_fit_made_once_is_loaded_by_another_process(tmp_path, monkeypatch):
     assert key not in skeleton_cache.FolderMemo(tmp_path)  # an unreadable file is a miss, not an error
 
 
-def test_install_replaces_the_memo_only_when_a_folder_is_named(tmp_path, monkeypatch):
+def test_the_build_passes_its_fit_cache_and_replaces_no_global(tmp_path, monkeypatch):
+    """The fit cache is explicit state: a build hands it to the control through SimulationInfo (the folder
+    of $SKELSPH_SKELETON_CACHE by default, one memo per folder); the reference's own memo is left alone."""
     from reference.effects import skeletal_control
+    from skelsph.build import build
+    from skelsph.case import load_case
 
-    monkeypatch.setattr(skeletal_control, "_SKELETONS", {"kept": 1})
+    before = dict(skeletal_control.PROCESS_FITS)
     monkeypatch.delenv(skeleton_cache.ENV, raising=False)
-    skeleton_cache.install()
-    assert skeletal_control._SKELETONS == {"kept": 1}
+    assert skeleton_cache.fit_cache() is None
     monkeypatch.setenv(skeleton_cache.ENV, str(tmp_path))
-    skeleton_cache.install()
-    memo = skeletal_control._SKELETONS
-    assert isinstance(memo, skeleton_cache.FolderMemo) and memo.folder == tmp_path and memo["kept"] == 1
-    skeleton_cache.install()
-    assert skeletal_control._SKELETONS is memo  # idempotent
+    memo = skeleton_cache.fit_cache()
+    assert isinstance(memo, skeleton_cache.FolderMemo) and memo.folder == tmp_path and skeleton_cache.fit_cache() is memo
+    mine: dict = {}
+    sim = build(load_case("sphere_keyframe_2d"), fit_cache=mine)
+    control = next(e for e in sim.effects if e.name == "skeletal_control")
+    assert control._fits is mine and len(mine) >= 2  # one skeleton and fit per distinct keyframe target
+    assert skeletal_control.PROCESS_FITS == before

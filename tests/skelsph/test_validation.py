@@ -91,7 +91,7 @@ def test_dam_break_2d_against_martin_moyce(tmp_path):
 
 @pytest.mark.slow
 def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
-    """The incompressible solver (reference.dfsph) on the same scene and gates as dam_break_2d."""
+    """The incompressible solver (reference.steppers.dfsph) on the same scene and gates as dam_break_2d."""
     r = run_and_check("dam_break_2d_dfsph", tmp_path, ["front_shift", "front_mean_abs_dz", "front_max_abs_dz",
                                                        "front_speed_rel_error", "residual_mean_abs_dh_unshifted"])
     assert r["pressure_solver"]["solver"] == "dfsph" and r["pressure_solver"]["density_iterations_per_step"] >= 2
@@ -101,7 +101,7 @@ def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
 @pytest.mark.slow(seconds=55)
 def test_hydrostatic_column_2d_by_dfsph_is_exact_to_its_gates(tmp_path):
     """The incompressible solver on the weakly compressible case's gates: the particle pressures against
-    rho0 g (H - y), the max speed, no wall crossing (reference.dfsph: the continuity density and the
+    rho0 g (H - y), the max speed, no wall crossing (reference.steppers.dfsph: the continuity density and the
     linear-fit source filter the case selects; BK17's summation density failed pressure_l1, L-inf and the
     max speed, see the case's header)."""
     r = run_and_check("hydrostatic_column_2d_dfsph", tmp_path,

@@ -102,7 +102,7 @@ def test_labelled_variants_one_and_200_steps(name, variant):
     ref.step(case["time"]["end"])
     var.step(case["time"]["end"])
     if variant == "numba_float32":
-        assert var.settings.verlet_lists.built_at.dtype == np.float32  # the positions the loops read
+        assert var.context_class.verlet.built_at.dtype == np.float32  # the positions the loops read
     _compare(ref, var, one)
     for _ in range(199):
         ref.step(case["time"]["end"])
@@ -482,7 +482,7 @@ def test_labels_say_which_code_ran_each_effect():
 
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d_dfsph", "dam_break_2d_dfsph"])
 def test_dfsph_steps_match_the_reference(name):
-    """The DFSPH solves (reference.dfsph) on the compiled operators of NumbaStepContext: one step to
+    """The DFSPH solves (reference.steppers.dfsph) on the compiled operators of NumbaStepContext: one step to
     rtol 1e-10, then 20 steps (each tens of Jacobi iterations, every one a function of the last) within
     the many-step tolerance, with the same iteration counts."""
     case = load_case(name, tier="coarse")

@@ -6,8 +6,9 @@ effect names, taking and returning the reference ParticleState in the reference 
 message naming it, unless ``fallback`` is set: then the reference implementation runs it (on the numba
 neighbour lists) and ``implementations`` records which code ran each effect. The Adami 2012 wall
 fields and the domain box are compiled too (``adapt_constraints``); the EOS and the integrators are the
-reference's in every variant. The DFSPH solver (reference.dfsph) is the reference's too, but its Jacobi
-loop runs compiled (``dfsph.py``, called through ``NumbaStepContext.dfsph_jacobi``): the same iteration,
+reference's in every variant. The DFSPH solver (reference.steppers.dfsph) is the reference's too, but its Jacobi
+loop runs compiled (``dfsph.py``; ``STEPPER_PARTS`` hands it to the stepper through the Variant
+protocol, ``NumbaStepContext.dfsph_jacobi``): the same iteration,
 agreeing with the reference's to rounding and taking the same iterations.
 """
 
@@ -18,4 +19,16 @@ from .constraints import adapt_constraints
 from .context import NumbaStepContext
 from .effects import COMPILED, PAIRLESS
 
-__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS"]
+
+
+def _dfsph_jacobi(ctx, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
+    """DFSPH's Jacobi loop on this variant's context (NumbaStepContext.dfsph_jacobi), for a context of it."""
+    if not isinstance(ctx, NumbaStepContext):
+        return None
+    return ctx.dfsph_jacobi(solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations)
+
+
+STEPPER_PARTS = {"dfsph": {"jacobi": _dfsph_jacobi}}  # what this variant compiles for a stepper (Variant.stepper_parts)
+
+__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
+           "STEPPER_PARTS"]

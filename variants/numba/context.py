@@ -310,21 +310,28 @@ def max_fluid_norm(vectors, fluid):
 
 class NumbaStepContext(StepContext):
     symmetric_density = True  # the summation density and colour field over the half lists; False: full rows
+    verlet: VerletLists | None = None  # one simulation's lists, on the class for_simulation() makes for it
+
+    @classmethod
+    def for_simulation(cls) -> type[NumbaStepContext]:
+        """The context class of one simulation: it owns that simulation's Verlet lists, which last between
+        its evaluations (the reference's settings carry nothing of the variant's)."""
+        return type(cls.__name__, (cls,), {"verlet": VerletLists(), "__module__": cls.__module__,
+                                           "__qualname__": cls.__qualname__})
 
     def max_fluid_norm(self, vectors):
         return float(max_fluid_norm(np.ascontiguousarray(vectors), self.state.fluid))
 
     @cached_property
     def lists(self) -> PairLists:
-        """This evaluation's neighbour candidates, from the simulation's Verlet lists (kept on the
-        settings object between evaluations; rebuilt when the particles have moved far enough)."""
+        """This evaluation's neighbour candidates, from the simulation's Verlet lists (owned by its context
+        class, ``for_simulation``; rebuilt when the particles have moved far enough). A context of the bare
+        class searches afresh."""
         self._mark("pairs")
         s = self.settings
         st = self.state
         active = None if np.all(st.fluid) else st.fluid
-        verlet = getattr(s, "verlet_lists", None)
-        if verlet is None:
-            verlet = s.verlet_lists = VerletLists()
+        verlet = type(self).verlet or VerletLists()
         return verlet.update(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
 
     @cached_property
@@ -436,7 +443,7 @@ class NumbaStepContext(StepContext):
         out[has] = 2.0 * st.velocity[has] - sum_v[has] / sum_w[has, None]
         return out
 
-    # ---- operators of reference.dfsph (formulas in reference.context) ---------------------------------
+    # ---- operators of reference.steppers.dfsph (formulas in reference.context) ---------------------------------
     @cached_property
     def _dfsph_setup(self):
         """rho, the factor sums and the stored pairs of this step in one compiled pass (``dfsph.setup``)."""
@@ -491,7 +498,7 @@ class NumbaStepContext(StepContext):
                                              g)
 
     def dfsph_jacobi(self, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
-        """reference.dfsph.DivergenceFreeSPH._solve, compiled (variants/numba/dfsph.py); None (the reference
+        """reference.steppers.dfsph.DivergenceFreeSPH._solve, compiled (variants/numba/dfsph.py); None (the reference
         loop runs) with a wall model other than Adami's."""
         st, b = self.state, self.settings.boundary
         fluid = st.fluid

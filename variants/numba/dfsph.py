@@ -1,4 +1,4 @@
-"""The DFSPH solves' Jacobi loop, compiled: reference.dfsph.DivergenceFreeSPH._solve with each iteration
+"""The DFSPH solves' Jacobi loop, compiled: reference.steppers.dfsph.DivergenceFreeSPH._solve with each iteration
 in two compiled calls instead of a dozen numpy operations and four compiled passes.
 
 One iteration of the reference, for the stiffness kappa (m^2/s^2) of this step's solve:

@@ -57,8 +57,8 @@ from time import perf_counter
 
 import numpy as np
 
-from .params import Param, positive
-from .smoothing_kernels import lattice_neighbours
+from ..params import Param, positive
+from ..smoothing_kernels import lattice_neighbours
 
 PARAMETERS = {
     "type": Param("str", "weakly_compressible", doc="weakly_compressible (an equation of state and a pressure "
@@ -152,16 +152,22 @@ def lattice_neighbour_count(density_kernel, spacing: float, dim: int) -> int:
 
 
 class DivergenceFreeSPH:
-    """The solver's settings and its own state between steps (the warm-start kappas, iteration counts).
+    """The DFSPH stepper (reference.steppers.Stepper): the solver's settings and its own state between
+    steps (the warm-start kappas, iteration counts).
 
-    ``step(sim, t_limit)`` is the simulation's integrator when the case selects DFSPH. The pair sums
-    it needs are operators of the step context (``StepContext.dfsph_density``, ``dfsph_factor_sums``,
-    ``velocity_divergence``, ``stiffness_acceleration``), so a variant's context compiles them and this
-    iteration logic is the same in every variant."""
+    The pair sums it needs are operators of the step context (``StepContext.dfsph_density``,
+    ``dfsph_factor_sums``, ``velocity_divergence``, ``stiffness_acceleration``), so a variant's context
+    compiles them and this iteration logic is the same in every variant. ``parts``: what a variant
+    supplies through its protocol (``Variant.stepper_parts``): ``jacobi``, a compiled twin of the Jacobi
+    loop, ``jacobi(ctx, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations,
+    max_iterations)``, returning what ``_solve`` returns (or None: this loop runs)."""
 
     name = "dfsph"
+    incompressible = True
 
-    def __init__(self, params: dict, rest_density: float, spacing: float, density_kernel, dim: int):
+    def __init__(self, params: dict, rest_density: float, spacing: float, density_kernel, dim: int,
+                 integrator: str = "symplectic_euler", parts: dict | None = None):
+        self.compiled_jacobi = (parts or {}).get("jacobi")
         self.rest_density = float(rest_density)  # rho0, kg/m^3
         self.spacing = float(spacing)  # d of the CFL rule, m
         self.eta = params["density_error"] / 100.0
@@ -215,12 +221,12 @@ class DivergenceFreeSPH:
         """The relaxed Jacobi loop shared by both solves, on ``ctx.state.velocity`` (in place): with v0 the
         velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v, kappa)`` returns (the
         source term s_i whose update is kappa_i += omega s_i alpha_i, the mean complementarity error).
-        ``kind`` ("density" or "divergence") names the residual for a context that runs this loop compiled
-        (``ctx.dfsph_jacobi``, e.g. variants/numba/dfsph.py: the same iteration, held to this one by tests).
+        ``kind`` ("density" or "divergence") names the residual for a variant's compiled twin of this loop
+        (``compiled_jacobi``, e.g. variants/numba/dfsph.py: the same iteration, held to this one by tests).
         Returns (kappa, iterations, error)."""
-        compiled = getattr(ctx, "dfsph_jacobi", None)  # a variant's compiled twin of this loop, if it has one
-        if compiled is not None:
-            out = compiled(self, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations)
+        if self.compiled_jacobi is not None:
+            out = self.compiled_jacobi(ctx, self, kind, kappa, active, body_force, dt, tolerance, min_iterations,
+                                       max_iterations)
             if out is not None:
                 return out
         st = ctx.state
@@ -284,7 +290,7 @@ class DivergenceFreeSPH:
     def time_step(self, ctx, effects, acceleration, time_settings, seconds) -> tuple[float, str]:
         """(dt, governing limit): the CFL rule dt <= C d / |v|max (BK17 §4.1) with the effects' own limits,
         the force limit and max_dt of reference.timestep; fixed steps as the case says."""
-        from .timestep import NoTimeStepLimit, time_step_limits
+        from ..timestep import NoTimeStepLimit, time_step_limits
 
         if time_settings["step"] == "fixed":
             return time_settings["dt"], "fixed"
@@ -300,7 +306,7 @@ class DivergenceFreeSPH:
 
     # -- one step (the simulation's integrator) -----------------------------------------------------
     def step(self, sim, t_limit: float) -> float:
-        from .integrate import _scalar, _shift, evaluate_accelerations
+        from ..integrate import apply_shifts, evaluate_accelerations, integrate_scalar
 
         state = sim.state
         ctx = sim.context_class(state, sim.settings)
@@ -321,7 +327,7 @@ class DivergenceFreeSPH:
         self.correct_density(ctx, dt)
         seconds += perf_counter() - t0  # the step profile's share of the solves (factors, both solves)
         sim.stats.effect_seconds[self.name] = sim.stats.effect_seconds.get(self.name, 0.0) + seconds
-        _scalar(sim, ctx, dt)
+        integrate_scalar(sim, ctx, dt)
         state.density = ctx.dfsph_density.copy()
         if sim.settings.density_form == "continuity":  # rho^{n+1} = rho^n + dt D rho/Dt (v^{n+1}): the solve's rho*
             state.density += dt * ctx.velocity_divergence(state.velocity)
@@ -329,7 +335,7 @@ class DivergenceFreeSPH:
         state.pressure = np.where(state.fluid, state.density * (self.kappa + (self.kappa_v if self.kappa_v is not None
                                                                              else 0.0)), ctx.pressure)
         state.position += dt * state.velocity
-        _shift(sim, ctx, state.velocity)
+        apply_shifts(sim, ctx, state.velocity)
         state.time += dt
         self.steps += 1
         self.last_dt = dt

@@ -95,7 +95,7 @@ class Run:
     def restore(self, data: dict) -> None:
         self.sim.load_state_dict(data["simulation"])
         if self.validator is not None:
-            self.validator.__dict__.update(data["validator"])
+            self.validator.load_state_dict(data["validator"])
         for name, d in data["trackers"].items():
             if name in self.trackers:
                 self.trackers[name].load_state_dict(d)
@@ -136,9 +136,7 @@ class Run:
 
 def vars_of(validator) -> dict:
     """A validator's own state (what observe() accumulated), as plain values and arrays."""
-    if validator is None:
-        return {}
-    return {k: v for k, v in vars(validator).items() if k not in ("params", "case") and not k.startswith("_")}
+    return {} if validator is None else validator.state_dict()
 
 
 def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames: bool = True,

@@ -67,6 +67,19 @@ class Validator:
         """The metrics this validator reports for these (resolved) parameters."""
         return cls.metrics
 
+    def state_dict(self) -> dict:
+        """What observe() accumulated: the public attributes besides ``params`` and ``case`` (checkpoints)."""
+        return {k: v for k, v in vars(self).items() if k not in ("params", "case") and not k.startswith("_")}
+
+    def load_state_dict(self, d: dict) -> None:
+        """Put back what ``state_dict`` saved (public attributes only: ``params``, ``case`` and private ones
+        are never overwritten from a file)."""
+        private = [k for k in d if k in ("params", "case") or k.startswith("_")]
+        if private:
+            raise ValueError(f"{type(self).__name__}: a checkpoint may not set {sorted(private)}")
+        for key, value in d.items():
+            setattr(self, key, value)
+
     def describe(self, metric: str) -> tuple[str, str] | None:
         """(unit, meaning) of one of this validator's metrics: its own ``glossary`` first, then the
         package's (skelsph.validators.glossary); None when neither knows it."""

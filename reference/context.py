@@ -215,6 +215,10 @@ class StepContext:
         lap = pairs.sum(Vj * kernel.laplacian(pairs.distance), self_volume * kernel.laplacian(zero)[0])
         return c, normal, lap
 
+    def prepare_neighbours(self) -> None:
+        """Build this evaluation's neighbour structure now (a stepper times it as its own phase)."""
+        self.pairs  # noqa: B018 (a cached property: built once per evaluation)
+
     # ---- operators of the incompressible solver (reference.steppers.dfsph; formulas there) --------------------
     @cached_property
     def dfsph_density(self) -> np.ndarray:

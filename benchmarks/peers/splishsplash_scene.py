@@ -266,6 +266,12 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
     base.runSimulation()
     record["wall_with_first_step_seconds"] = time.perf_counter() - t1 - record["observe_seconds"]
     record["wall_seconds"] = record["wall_with_first_step_seconds"] - record.get("first_step_seconds", 0.0)
+    try:  # its own per-phase timers (Utilities::Timing: START_TIMING / STOP_TIMING_AVG), ms summed over the run
+        timers = sph.Utilities.Timing.m_averageTimes
+        record["phase_ms"] = {at.name: at.totalTime for at in timers.values()}
+        record["phase_calls"] = {at.name: at.counter for at in timers.values()}
+    except (AttributeError, TypeError) as exc:  # a build without them
+        record["phase_ms"] = {"unavailable": str(exc)}
     base.cleanup()
     print(json.dumps(record))
 

@@ -194,6 +194,12 @@ class DivergenceFreeSPH:
         self.last_density_error = 0.0  # mean compression the last density solve left, fraction of rho0
         self.last_divergence_error = 0.0
         self.last_dt = 0.0  # the step taken last, s: the divergence solve at the next step's start uses it
+        self.capped_density = 0  # density solves that stopped at max_iterations (their error above eta)
+        self.capped_divergence = 0
+        self.worst_density_error = 0.0  # the largest error a density solve ended with, fraction of rho0
+        self.worst_divergence_error = 0.0
+        self.phase_seconds = {"neighbours": 0.0, "factors": 0.0, "divergence_solve": 0.0, "non_pressure": 0.0,
+                              "density_solve": 0.0, "update": 0.0}  # wall seconds of each part of a step
 
     # -- the pieces of one step -------------------------------------------------------------------
     def factors(self, ctx) -> np.ndarray:
@@ -261,6 +267,8 @@ class DivergenceFreeSPH:
         self.kappa_v, self.iterations_v = kappa_v, iterations
         self.total_iterations_v += iterations
         self.last_divergence_error = error / self.rest_density
+        self.worst_divergence_error = max(self.worst_divergence_error, self.last_divergence_error)
+        self.capped_divergence += iterations >= self.max_iterations_v and error > self.eta_v * self.rest_density
 
     def correct_density(self, ctx, dt: float) -> None:
         """BK17 Algorithm 3 on ``ctx.state.velocity`` = v* (in place)."""
@@ -286,6 +294,8 @@ class DivergenceFreeSPH:
         self.kappa, self.iterations = kappa, iterations
         self.total_iterations += iterations
         self.last_density_error = error / rho0
+        self.worst_density_error = max(self.worst_density_error, self.last_density_error)
+        self.capped_density += iterations >= self.max_iterations and error > self.eta * rho0
 
     def time_step(self, ctx, effects, acceleration, time_settings, seconds) -> tuple[float, str]:
         """(dt, governing limit): the CFL rule dt <= C d / |v|max (BK17 §4.1) with the effects' own limits,
@@ -310,22 +320,33 @@ class DivergenceFreeSPH:
 
         state = sim.state
         ctx = sim.context_class(state, sim.settings)
+        phase = self.phase_seconds
         t0 = perf_counter()
+        ctx.prepare_neighbours()
+        t1 = perf_counter()
+        phase["neighbours"] += t1 - t0
         if self.kappa is None and self.initial_pressure == "hydrostatic":
             g = sum((e.g * e.factor(state.time) for e in sim.effects if e.name == "gravity"), np.zeros(state.dim))
             self.first_kappa = hydrostatic_kappa(state.position, state.fluid, g, self.spacing)
         self.alpha = self.factors(ctx)
+        t2 = perf_counter()
+        phase["factors"] += t2 - t1
         if self.divergence_solve:
             self.correct_divergence(ctx, self.last_dt or self._first_dt(sim))
-        seconds = perf_counter() - t0
+        t3 = perf_counter()
+        phase["divergence_solve"] += t3 - t2
+        seconds = t3 - t0
         a, ctx = evaluate_accelerations(sim, state, ctx)
         dt, sim.stats.limit = self.time_step(ctx, sim.effects, a, sim.time_settings, sim.stats.effect_seconds)
         sim.stats.dt_chosen = dt
         dt = min(dt, t_limit - state.time) if t_limit > state.time else dt
         state.velocity += dt * a  # v* (a is zero on walls)
-        t0 = perf_counter()
+        t4 = perf_counter()
+        phase["non_pressure"] += t4 - t3
         self.correct_density(ctx, dt)
-        seconds += perf_counter() - t0  # the step profile's share of the solves (factors, both solves)
+        t5 = perf_counter()
+        phase["density_solve"] += t5 - t4
+        seconds += t5 - t4  # the step profile's share of the solves (search, factors, both solves)
         sim.stats.effect_seconds[self.name] = sim.stats.effect_seconds.get(self.name, 0.0) + seconds
         integrate_scalar(sim, ctx, dt)
         state.density = ctx.dfsph_density.copy()
@@ -339,6 +360,7 @@ class DivergenceFreeSPH:
         state.time += dt
         self.steps += 1
         self.last_dt = dt
+        phase["update"] += perf_counter() - t5
         return dt
 
     def _first_dt(self, sim) -> float:
@@ -354,7 +376,8 @@ class DivergenceFreeSPH:
 
     # -- checkpoints ----------------------------------------------------------------------------------
     _COUNTERS = ("iterations", "iterations_v", "total_iterations", "total_iterations_v", "steps",
-                 "last_density_error", "last_divergence_error", "last_dt")
+                 "last_density_error", "last_divergence_error", "last_dt", "capped_density", "capped_divergence",
+                 "worst_density_error", "worst_divergence_error")
 
     def state_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self._COUNTERS}
@@ -366,7 +389,7 @@ class DivergenceFreeSPH:
 
     def load_state_dict(self, d: dict) -> None:
         for k in self._COUNTERS:
-            setattr(self, k, d[k])
+            setattr(self, k, d.get(k, 0))  # a checkpoint of an older version lacks the capped counts
         self.kappa = np.array(d["kappa"]) if "kappa" in d else None
         self.kappa_v = np.array(d["kappa_v"]) if "kappa_v" in d else None
 
@@ -379,4 +402,9 @@ class DivergenceFreeSPH:
                 "density_iterations_per_step": self.total_iterations / steps,
                 "divergence_iterations_per_step": self.total_iterations_v / steps,
                 "density_error_last": self.last_density_error,
-                "divergence_error_last": self.last_divergence_error}
+                "divergence_error_last": float(self.last_divergence_error),
+                "density_error_worst": self.worst_density_error,
+                "divergence_error_worst": float(self.worst_divergence_error),
+                "capped_density_solves": self.capped_density, "capped_divergence_solves": self.capped_divergence,
+                "phase_seconds": dict(self.phase_seconds),
+                "phase_ms_per_step": {k: 1e3 * v / steps for k, v in self.phase_seconds.items()}}

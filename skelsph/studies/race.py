@@ -121,3 +121,58 @@ def load(path: Path | None = None) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+
+
+# One step's phases, each code's own names: SPlisHSPlasH's Utilities::Timing timers (TimeStepDFSPH::step,
+# Simulation::performNeighborhoodSearch ...) and skelsph's DivergenceFreeSPH.phase_seconds.
+PHASES = (  # (row, skelsph's phase, SPlisHSPlasH's timers)
+    ("neighbour search", ("neighbours",), ("neighborhood_search",)),
+    ("walls (boundary volumes)", (), ("computeVolumeAndBoundaryX",)),
+    ("density and factors", ("factors",), ("precomputeValues", "computeDFSPHFactor")),
+    ("divergence solve", ("divergence_solve",), ("divergenceSolve",)),
+    ("non-pressure forces, time step", ("non_pressure",), ("computeNonPressureForces",)),
+    ("density solve", ("density_solve",), ("pressureSolve",)),
+)
+
+
+def phase_profile(ours: dict, peer: dict) -> dict:
+    """ms per step of each phase for both codes, the rest of the step, and ms per solver iteration, from one
+    run of each (``ours``: a skelsph race record, its pressure_solver summary inside; ``peer``: a
+    splishsplash_scene race record with its ``phase_ms`` timers)."""
+    ps = ours.get("pressure_solver") or {}
+    our_ms, steps = ps.get("phase_ms_per_step") or {}, max(ours.get("steps") or ps.get("steps") or 1, 1)
+    peer_steps = max(peer.get("steps") or 1, 1)
+    peer_ms = {k: v / peer_steps for k, v in (peer.get("phase_ms") or {}).items()}
+    rows = []
+    for name, mine, theirs in PHASES:
+        rows.append({"phase": name, "skelsph": sum(our_ms.get(k, 0.0) for k in mine) if mine else None,
+                     "peer": sum(peer_ms.get(k, 0.0) for k in theirs)})
+    our_step = 1e3 * ours.get("stepping_seconds", ours["wall_seconds"]) / steps  # the loop, without the set-up
+    peer_step = peer_ms.get("SimStep", 1e3 * peer["wall_seconds"] / peer_steps)
+    rows.append({"phase": "rest of the step", "skelsph": our_step - sum(r["skelsph"] or 0.0 for r in rows),
+                 "peer": peer_step - sum(r["peer"] for r in rows)})
+    rows.append({"phase": "whole step", "skelsph": our_step, "peer": peer_step})
+    its = {"skelsph": (ours.get("density_iterations_per_step"), ours.get("divergence_iterations_per_step")),
+           "peer": (peer["density_iterations"] / peer_steps, peer["divergence_iterations"] / peer_steps)}
+    per_iteration = {}
+    for side, ms in (("skelsph", our_ms), ("peer", peer_ms)):
+        dens, div = its[side]
+        solve = ms.get("density_solve") if side == "skelsph" else ms.get("pressureSolve")
+        per_iteration[side] = solve / dens if solve and dens else None
+    return {"steps": {"skelsph": steps, "peer": peer_steps}, "rows": rows, "iterations_per_step": its,
+            "density_solve_ms_per_iteration": per_iteration,
+            "wall_seconds": {"skelsph": ours["wall_seconds"], "peer": peer["wall_seconds"]}}
+
+
+def profile_table(profile: dict) -> str:
+    """The per-phase profile as a markdown table (ms per step, both codes, and their ratio)."""
+    lines = ["| phase | skelsph ms/step | SPlisHSPlasH ms/step | ratio |", "|---|---|---|---|"]
+    for r in profile["rows"]:
+        ratio = r["skelsph"] / r["peer"] if r["skelsph"] is not None and r["peer"] else None
+        lines.append(f"| {r['phase']} | {_fmt(r['skelsph'], '.2f')} | {_fmt(r['peer'], '.2f')} | {_fmt(ratio, '.2f')} |")
+    its, per = profile["iterations_per_step"], profile["density_solve_ms_per_iteration"]
+    lines += ["", f"steps: skelsph {profile['steps']['skelsph']}, SPlisHSPlasH {profile['steps']['peer']}; "
+              f"density / divergence iterations a step: skelsph {_fmt(its['skelsph'][0], '.1f')} / "
+              f"{_fmt(its['skelsph'][1], '.1f')}, SPlisHSPlasH {_fmt(its['peer'][0], '.1f')} / {_fmt(its['peer'][1], '.1f')}; "
+              f"density solve per iteration: skelsph {_fmt(per['skelsph'], '.2f')} ms, SPlisHSPlasH {_fmt(per['peer'], '.2f')} ms."]
+    return "\n".join(lines) + "\n"

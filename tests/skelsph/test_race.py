@@ -67,3 +67,26 @@ def test_the_page_shows_the_saved_race_with_its_verdicts(tmp_path):
     html = env.from_string(block).render(race=saved_race(tmp_path / "race.json"))
     assert "skelsph leads" in html and "invalid, in no median" in html and "2 of 3" in html
     assert "No saved race" in env.from_string(block).render(race=saved_race(tmp_path / "missing.json"))
+
+
+def test_the_phase_profile_puts_each_code_s_timers_side_by_side():
+    """ms per step of each phase from one run of each side: skelsph's stepper phases and SPlisHSPlasH's own
+    Utilities::Timing timers, the rest of the step, and the density solve's cost per iteration."""
+    from skelsph.studies.race import phase_profile, profile_table
+
+    ours = {"steps": 100, "stepping_seconds": 2.0, "wall_seconds": 2.5, "density_iterations_per_step": 10.0,
+            "divergence_iterations_per_step": 1.0,
+            "pressure_solver": {"phase_ms_per_step": {"neighbours": 3.0, "factors": 1.0, "divergence_solve": 2.0,
+                                                      "non_pressure": 1.0, "density_solve": 10.0, "update": 1.0}}}
+    peer = {"steps": 200, "wall_seconds": 5.0, "density_iterations": 8000, "divergence_iterations": 200,
+            "phase_ms": {"SimStep": 5000.0, "neighborhood_search": 400.0, "computeVolumeAndBoundaryX": 200.0,
+                         "precomputeValues": 100.0, "computeDFSPHFactor": 100.0, "divergenceSolve": 200.0,
+                         "computeNonPressureForces": 100.0, "pressureSolve": 3600.0}}
+    p = phase_profile(ours, peer)
+    rows = {r["phase"]: r for r in p["rows"]}
+    assert rows["neighbour search"]["skelsph"] == 3.0 and rows["neighbour search"]["peer"] == 2.0
+    assert rows["density and factors"]["peer"] == 1.0 and rows["walls (boundary volumes)"]["skelsph"] is None
+    assert rows["whole step"]["skelsph"] == 20.0 and rows["whole step"]["peer"] == 25.0
+    assert rows["rest of the step"]["skelsph"] == 20.0 - 17.0 and rows["rest of the step"]["peer"] == 25.0 - 23.5
+    assert p["density_solve_ms_per_iteration"] == {"skelsph": 1.0, "peer": 18.0 / 40.0}
+    assert "| density solve | 10.00 | 18.00 | 0.56 |" in profile_table(p)

@@ -334,6 +334,9 @@ class NumbaStepContext(StepContext):
         verlet = type(self).verlet or VerletLists()
         return verlet.update(st.position, s.support_radius, s.periodic_lengths, s.periodic_lower, active)
 
+    def prepare_neighbours(self) -> None:
+        self.lists  # noqa: B018 (the Verlet lists: the search, when the particles have moved far enough)
+
     @cached_property
     def fluid_rows(self) -> np.ndarray:
         """Indices of the fluid particles: the rows the force loops run over."""

@@ -96,7 +96,8 @@ def richardson(spacings: list[float], values: list[float]) -> tuple[float, float
     """Fit e(dx) = e0 + C dx^p to a ladder of three or more spacings (least squares; exact for three) and
     return (p, e0): the observed order and the value extrapolated to dx -> 0 (Richardson 1911; Roache
     1998 §5 for unequal ratios). p is searched in [-4, 8]: a ladder that moves away as dx falls has
-    p <= 0, and then no limit (e0 nan)."""
+    p <= 0, and then no limit (e0 nan); a best p on either end of the range means the ladder is not in
+    its asymptotic range (no order fits it), and both are nan."""
     import numpy as np
     from scipy.optimize import minimize_scalar
 
@@ -115,6 +116,8 @@ def richardson(spacings: list[float], values: list[float]) -> tuple[float, float
     start = grid[int(np.argmin([fit(p)[1] for p in grid]))]
     best = minimize_scalar(lambda p: fit(p)[1], bounds=(max(start - 0.05, -4.0), min(start + 0.05, 8.0)), method="bounded")
     p = float(best.x)
+    if p <= -4.0 + 1e-3 or p >= 8.0 - 1e-3:
+        return math.nan, math.nan
     return (p, float(fit(p)[0][0])) if p > 0 else (p, math.nan)
 
 

@@ -246,6 +246,15 @@ def saved_race(path: Path | None = None) -> list[dict]:
             for r in (record or {}).get("races", [])]
 
 
+def saved_profile(path: Path | None = None) -> list[dict]:
+    """The per-phase profile of both codes (``reports/race/profile.json``, ``race.py --profile``)."""
+    path = Path("reports/race/profile.json") if path is None else Path(path)
+    try:
+        return json.loads(path.read_text())["profiles"]
+    except (OSError, ValueError, KeyError):
+        return []
+
+
 def scaling_figure(perf: dict, out: Path) -> Path:
     """Fluid-particle-steps per second against fluid particle count, per implementation, 2D and 3D."""
     import matplotlib
@@ -456,7 +465,7 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
            "flags": flags, "previous": (previous or {}).get("provenance"), "perf": perf, "renders_ok": renders_ok,
            "control_cost": control_cost, "thresholds": summary["thresholds"], "history": history,
            "side_by_side": side_by_side(runs_dir, runs_dir / "claims"), "method_labels": METHOD_LABELS,
-           "race": saved_race(), "budget": budget, "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
+           "race": saved_race(), "race_profile": saved_profile(), "budget": budget, "search": search_rows(searched), "confirmations": confirmation_rows(saved_search), "claims": claims_table(runs_dir, runs_dir / "claims"),
            "rerun_max": REFERENCE_RERUN_MAX, "n_cases": len(runs), "n_failed": sum(not m["passed"] for m in results),
            "faults": json.loads((runs_dir / "faults" / "faults.json").read_text())["faults"]
            if (runs_dir / "faults" / "faults.json").exists() else [],

@@ -48,14 +48,23 @@ nav:
       - DFSPH's parameters: notes/dfsph.md
       - The suite's tuned constants: notes/constants.md
       - Case lab notes:
+          - coincident_particles_2d: notes/cases/coincident_particles_2d.md
+          - dam_break_2d_dfsph: notes/cases/dam_break_2d_dfsph.md
+          - dam_break_3d_dfsph: notes/cases/dam_break_3d_dfsph.md
           - dam_break_obstacle_3d: notes/cases/dam_break_obstacle_3d.md
           - dam_break_obstacle_3d_dfsph: notes/cases/dam_break_obstacle_3d_dfsph.md
           - droplet_oscillation_2d: notes/cases/droplet_oscillation_2d.md
+          - hand_liquid_3d_dfsph: notes/cases/hand_liquid_3d_dfsph.md
+          - hand_liquid_3d_paper: notes/cases/hand_liquid_3d_paper.md
+          - hand_smoke_3d_paper: notes/cases/hand_smoke_3d_paper.md
           - hydrostatic_column_2d_dfsph: notes/cases/hydrostatic_column_2d_dfsph.md
           - hydrostatic_column_3d: notes/cases/hydrostatic_column_3d.md
           - hydrostatic_column_3d_dfsph: notes/cases/hydrostatic_column_3d_dfsph.md
+          - letters_path_2d_paper: notes/cases/letters_path_2d_paper.md
+          - sphere_keyframe_2d_paper: notes/cases/sphere_keyframe_2d_paper.md
+          - sphere_keyframe_3d_paper: notes/cases/sphere_keyframe_3d_paper.md
           - taylor_green_2d: notes/cases/taylor_green_2d.md
-          - coincident_particles_2d: notes/cases/coincident_particles_2d.md
+          - taylor_green_plain_2d: notes/cases/taylor_green_plain_2d.md
           - viscous_slump_2d: notes/cases/viscous_slump_2d.md
 exclude_docs: |
   gen_reference.py

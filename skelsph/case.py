@@ -538,7 +538,10 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
             tols[metric] = resolve_table(file, f"validation.tolerances.{metric}", tol, TOLERANCE_SCHEMA, dim)
             if tols[metric]["max"] is None and tols[metric]["min"] is None:
                 raise CaseError(file, f"validation.tolerances.{metric}", tol, "needs max or min")
-        known = vcls.metric_names(val)
+        from reference.steppers import STEPPERS
+
+        known = tuple(vcls.metric_names(val)) + (STEPPER_METRICS if STEPPERS[out["pressure_solver"]["type"]].incompressible
+                                                 else ())
         unknown = set(tols) - set(known)
         if unknown:
             m = sorted(unknown)[0]
@@ -557,6 +560,7 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
 
 
 PRESSURE_EFFECTS = ("pressure_monaghan1992", "pressure_mueller2003")
+STEPPER_METRICS = ("capped_solves",)  # what the run reports of a stepper that solves for the pressure (run_case)
 
 
 def resolve_pressure_solver(file: str, raw: dict, out: dict) -> dict:

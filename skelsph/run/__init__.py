@@ -126,6 +126,9 @@ class Run:
             companions = run_companions(self.validator, case, sim)
             self.setup["companions"] = time.perf_counter() - t0
             values = self.validator.evaluate(sim, history, companions)
+            if sim.pressure_solver is not None:  # a solve that stopped at its cap is a failure, not a result
+                ps = sim.pressure_solver.summary()
+                values["capped_solves"] = float(ps["capped_density_solves"] + ps["capped_divergence_solves"])
         metrics, passed = evaluate_metrics(case, values, self.validator)
         result = run_record(case, sim, self.validator, metrics, passed, self.clock, self.setup)
         write_json(out / "metrics.json", result)

@@ -40,6 +40,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "residual_max_abs_dh": ("1", "max |H_sim - H_data| at the front's shift"),
     "residual_mean_abs_dh_unshifted": ("1", "mean |H_sim - H_data| on the residual data's own time axis (no shift)"),
     "residual_max_abs_dh_unshifted": ("1", "max |H_sim - H_data| on the residual data's own time axis (no shift)"),
+    # the run, for a stepper that solves for the pressure (DFSPH)
+    "capped_solves": ("1", "density and divergence solves that stopped at their iteration cap with the error above its tolerance"),
     # impact_pressure (one of each per probe)
     "impact_time_<probe>": ("1", "T = t sqrt(g/H) at which the probe's p / (rho0 g H) first reaches the impact threshold"),
     "impact_time_rel_error_<probe>": ("1", "|T_impact_sim / T_impact_data - 1| at the probe"),

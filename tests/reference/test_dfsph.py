@@ -185,3 +185,19 @@ def test_a_column_started_with_its_weight_is_not_compressed(initial, worst):
         assert max(compression) < worst
     else:
         assert max(compression) > 0.03
+
+
+def test_a_solve_stopped_at_its_cap_fails_the_capped_solves_gate(tmp_path):
+    """capped_solves counts the density and divergence solves that stopped at their iteration cap with the
+    error above its tolerance: a cap of 3 iterations (a solver that cannot close the column's density)
+    fails the gate the canonical DFSPH cases hold at 0; the case's own cap passes it."""
+    from skelsph.run import run_case
+
+    short = {"time.end": 0.02}
+    ok = run_case(load_case("hydrostatic_column_2d_dfsph", overrides=short), tmp_path / "ok", variant="numba",
+                  frames=False, progress=False)
+    assert ok["metrics"]["capped_solves"]["value"] == 0 and ok["metrics"]["capped_solves"]["passed"]
+    capped = run_case(load_case("hydrostatic_column_2d_dfsph", overrides={**short, "pressure_solver.max_iterations": 3}),
+                      tmp_path / "capped", variant="numba", frames=False, progress=False)
+    m = capped["metrics"]["capped_solves"]
+    assert m["value"] > 0 and m["passed"] is False and capped["pressure_solver"]["capped_density_solves"] > 0

@@ -401,16 +401,42 @@ def load_case(name_or_path: str | Path, tier: str | None = "coarse", overrides: 
 
 def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
     """Check ``raw`` against the schema and return the resolved tables (``folder``: the case file's, where
-    a ``module:Class`` validator may live)."""
+    a ``module:Class`` validator may live). One function per table below; each names the file, the key and
+    the value of what it refuses."""
     raw = copy.deepcopy(raw)
-    out: dict[str, Any] = {}
     for section in ("case", "time", "fluid", "sph", "domain"):
         if section not in raw:
             raise CaseError(file, section, "<missing>", "required table is missing")
     case = resolve_table(file, "case", raw["case"], SCHEMA["case"], None)
     dim = case["dimension"]
-    out["case"] = case
-    t = resolve_table(file, "time", raw["time"], SCHEMA["time"], dim)
+    out: dict[str, Any] = {"case": case, "time": _resolve_time(file, raw["time"], dim),
+                           "fluid": _resolve_fluid(file, raw["fluid"], dim), "sph": _resolve_sph(file, raw["sph"], dim),
+                           "domain": _resolve_domain(file, raw["domain"], dim)}
+    out["boundary"] = _resolve_boundary(file, raw["boundary"], dim) if "boundary" in raw else None
+    out["obstacles"] = _resolve_obstacles(file, raw.get("obstacles", []), out, dim)
+    out["fluid_from_control"] = None
+    if "fluid_from_control" in raw:
+        out["fluid_from_control"] = resolve_table(file, "fluid_from_control", raw["fluid_from_control"],
+                                                  SCHEMA["fluid_from_control"], dim)
+        if not any(isinstance(e, dict) and e.get("type") == "skeletal_control" for e in raw.get("effects", [])):
+            raise CaseError(file, "fluid_from_control", "<table>", "needs a skeletal_control effect")
+    out["fluid_points"] = _resolve_points(file, raw.get("fluid_points", []), dim)
+    out["guard"] = resolve_table(file, "guard", raw.get("guard", {}), GUARD_SCHEMA, dim)
+    out["fluid_blocks"] = _resolve_blocks(file, raw.get("fluid_blocks", []), out, dim)
+    out["effects"] = _resolve_effects(file, raw.get("effects", []), dim)
+    out["pressure_solver"] = resolve_pressure_solver(file, raw.get("pressure_solver", {}), out)
+    out["validation"] = _resolve_validation(file, raw["validation"], out, folder, dim) if "validation" in raw else None
+    out["convergence"] = None
+    if "convergence" in raw:
+        if out["validation"] is None:
+            raise CaseError(file, "convergence", "<table>", "a convergence study needs a [validation] table")
+        out["convergence"] = resolve_convergence(file, raw["convergence"],
+                                                 resolve_validator(out["validation"]["type"], file, folder).metric_names(out["validation"]))
+    return out
+
+
+def _resolve_time(file: str, raw: Any, dim: int) -> dict:
+    t = resolve_table(file, "time", raw, SCHEMA["time"], dim)
     if t["end"] <= t["start"]:
         raise CaseError(file, "time.end", t["end"], f"end time must be after the start ({t['start']})")
     if t["integrator"] == "kinematic_rk4" and t["step"] != "fixed":
@@ -419,22 +445,31 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
         raise CaseError(file, "time.dt", t["dt"], "a fixed time step needs dt > 0")
     if t["observe_interval"] == 0.0:
         t["observe_interval"] = t["output_interval"]
-    out["time"] = t
-    fluid = resolve_table(file, "fluid", raw["fluid"], SCHEMA["fluid"], dim)
+    return t
+
+
+def _resolve_fluid(file: str, raw: Any, dim: int) -> dict:
+    fluid = resolve_table(file, "fluid", raw, SCHEMA["fluid"], dim)
     eos = fluid["eos"]
     eos_type = eos.get("type")
     if not isinstance(eos_type, str) or eos_type not in EOS_SCHEMA:
         raise CaseError(file, "fluid.eos.type", eos_type, f"unknown equation of state (known: {', '.join(EOS_SCHEMA)})")
     fluid["eos"] = resolve_table(file, "fluid.eos", eos, EOS_SCHEMA[eos_type], dim)
-    out["fluid"] = fluid
-    sph = resolve_table(file, "sph", raw["sph"], SCHEMA["sph"], dim)
+    return fluid
+
+
+def _resolve_sph(file: str, raw: Any, dim: int) -> dict:
+    sph = resolve_table(file, "sph", raw, SCHEMA["sph"], dim)
     if sph["density_kernel"] not in KERNELS:
         raise CaseError(file, "sph.density_kernel", sph["density_kernel"], f"unknown smoothing kernel (known: {', '.join(KERNELS)})")
     if sph["density_diffusion"] > 0 and sph["density"] != "continuity":
         raise CaseError(file, "sph.density_diffusion", sph["density_diffusion"],
                         "density diffusion acts on the continuity density rate: set sph.density = 'continuity'")
-    out["sph"] = sph
-    dom = resolve_table(file, "domain", raw["domain"], SCHEMA["domain"], dim)
+    return sph
+
+
+def _resolve_domain(file: str, raw: Any, dim: int) -> dict:
+    dom = resolve_table(file, "domain", raw, SCHEMA["domain"], dim)
     if dom["periodic"] is None:
         dom["periodic"] = [False] * dim
     if len(dom["periodic"]) != dim:
@@ -442,29 +477,31 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
     for k in range(dim):
         if dom["upper"][k] <= dom["lower"][k]:
             raise CaseError(file, "domain.upper", dom["upper"], "each upper bound must exceed the lower bound")
-    out["domain"] = dom
-    if "boundary" in raw:
-        b = resolve_table(file, "boundary", raw["boundary"], SCHEMA["boundary"], dim)
-        for side in b["walls"]:
-            if "xyz".index(side[0]) >= dim:
-                raise CaseError(file, "boundary.walls", b["walls"], f"side {side!r} does not exist in {dim}D")
-        for k in range(dim):
-            if b["container_upper"][k] <= b["container_lower"][k]:
-                raise CaseError(file, "boundary.container_upper", b["container_upper"], "must exceed container_lower")
-        for side, vel in b["wall_velocity"].items():
-            if side not in b["walls"]:
-                raise CaseError(file, f"boundary.wall_velocity.{side}", vel, f"not a walled side (walls: {b['walls']})")
-            b["wall_velocity"][side] = coerce(file, f"boundary.wall_velocity.{side}", vel, Param("vector"), dim)
-        out["boundary"] = b
-    else:
-        out["boundary"] = None
-    obstacles = raw.get("obstacles", [])
+    return dom
+
+
+def _resolve_boundary(file: str, raw: Any, dim: int) -> dict:
+    b = resolve_table(file, "boundary", raw, SCHEMA["boundary"], dim)
+    for side in b["walls"]:
+        if "xyz".index(side[0]) >= dim:
+            raise CaseError(file, "boundary.walls", b["walls"], f"side {side!r} does not exist in {dim}D")
+    for k in range(dim):
+        if b["container_upper"][k] <= b["container_lower"][k]:
+            raise CaseError(file, "boundary.container_upper", b["container_upper"], "must exceed container_lower")
+    for side, vel in b["wall_velocity"].items():
+        if side not in b["walls"]:
+            raise CaseError(file, f"boundary.wall_velocity.{side}", vel, f"not a walled side (walls: {b['walls']})")
+        b["wall_velocity"][side] = coerce(file, f"boundary.wall_velocity.{side}", vel, Param("vector"), dim)
+    return b
+
+
+def _resolve_obstacles(file: str, obstacles: Any, out: dict, dim: int) -> list:
     if not isinstance(obstacles, list):
         raise CaseError(file, "obstacles", obstacles, "expected [[obstacles]] tables (solid boxes of wall particles)")
     if obstacles and out["boundary"] is None:
         raise CaseError(file, "obstacles", "<tables>", "obstacles are wall particles: they need a [boundary] table "
                         "(its wall model, no_slip and layers apply to them)")
-    out["obstacles"] = []
+    dom, resolved = out["domain"], []
     for n, ob in enumerate(obstacles):
         o = resolve_table(file, f"obstacles[{n}]", ob, SCHEMA["obstacle"], dim)
         for k in range(dim):
@@ -473,29 +510,28 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
             if o["lower"][k] < dom["lower"][k] or o["upper"][k] > dom["upper"][k]:
                 raise CaseError(file, f"obstacles[{n}].lower", o["lower"],
                                 f"the obstacle {o['lower']}..{o['upper']} m leaves the domain {dom['lower']}..{dom['upper']} m")
-        out["obstacles"].append(o)
-    out["fluid_from_control"] = None
-    if "fluid_from_control" in raw:
-        out["fluid_from_control"] = resolve_table(file, "fluid_from_control", raw["fluid_from_control"],
-                                                  SCHEMA["fluid_from_control"], dim)
-        if not any(isinstance(e, dict) and e.get("type") == "skeletal_control" for e in raw.get("effects", [])):
-            raise CaseError(file, "fluid_from_control", "<table>", "needs a skeletal_control effect")
-    points = raw.get("fluid_points", [])
+        resolved.append(o)
+    return resolved
+
+
+def _resolve_points(file: str, points: Any, dim: int) -> list:
     if not isinstance(points, list):
         raise CaseError(file, "fluid_points", points, "expected [[fluid_points]] tables")
-    out["fluid_points"] = []
+    resolved = []
     for n, point in enumerate(points):
         pt = resolve_table(file, f"fluid_points[{n}]", point, SCHEMA["fluid_point"], dim)
         if pt["velocity"] is None:
             pt["velocity"] = [0.0] * dim
-        out["fluid_points"].append(pt)
-    out["guard"] = resolve_table(file, "guard", raw.get("guard", {}), GUARD_SCHEMA, dim)
-    blocks = raw.get("fluid_blocks", [])
+        resolved.append(pt)
+    return resolved
+
+
+def _resolve_blocks(file: str, blocks: Any, out: dict, dim: int) -> list:
     if out["fluid_from_control"] is None and not out["fluid_points"] and (not isinstance(blocks, list) or not blocks):
         raise CaseError(file, "fluid_blocks", blocks if blocks else "<missing>", "at least one [[fluid_blocks]] (or [[fluid_points]], [fluid_from_control]) is required")
     if not isinstance(blocks, list):
         raise CaseError(file, "fluid_blocks", blocks, "expected [[fluid_blocks]] tables")
-    out["fluid_blocks"] = []
+    resolved = []
     for n, block in enumerate(blocks):
         b = resolve_table(file, f"fluid_blocks[{n}]", block, SCHEMA["fluid_block"], dim)
         if b["velocity"] is None:
@@ -505,12 +541,14 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
         for k in range(dim):
             if b["upper"][k] <= b["lower"][k]:
                 raise CaseError(file, f"fluid_blocks[{n}].upper", b["upper"], "each upper bound must exceed the lower bound")
-        out["fluid_blocks"].append(b)
-    effects = raw.get("effects", [])
+        resolved.append(b)
+    return resolved
+
+
+def _resolve_effects(file: str, effects: Any, dim: int) -> list:
     if not isinstance(effects, list):
         raise CaseError(file, "effects", effects, "expected [[effects]] tables")
-    out["effects"] = []
-    seen = set()
+    resolved, seen = [], set()
     for n, effect in enumerate(effects):
         if not isinstance(effect, dict) or "type" not in effect:
             raise CaseError(file, f"effects[{n}].type", "<missing>", "every effect needs a type")
@@ -521,42 +559,34 @@ def resolve(raw: dict, file: str, folder: Path | None = None) -> dict:
             raise CaseError(file, f"effects[{n}].type", etype, "effect declared twice")
         seen.add(etype)
         spec = {"type": Param("str"), **EFFECTS[etype].parameters}
-        out["effects"].append(resolve_table(file, f"effects.{etype}", effect, spec, dim))
-    out["pressure_solver"] = resolve_pressure_solver(file, raw.get("pressure_solver", {}), out)
-    if "validation" in raw:
-        v = raw["validation"]
-        if not isinstance(v, dict) or "type" not in v:
-            raise CaseError(file, "validation.type", "<missing>", "validation needs a type")
-        vtype = v["type"]
-        if not isinstance(vtype, str):
-            raise CaseError(file, "validation.type", vtype, f"unknown validator (known: {', '.join(sorted(VALIDATORS))})")
-        vcls = resolve_validator(vtype, file, folder)
-        spec = {"type": Param("str"), "tolerances": Param("table", {}), **vcls.parameters}
-        val = resolve_table(file, "validation", v, spec, dim)
-        tols = {}
-        for metric, tol in val["tolerances"].items():
-            tols[metric] = resolve_table(file, f"validation.tolerances.{metric}", tol, TOLERANCE_SCHEMA, dim)
-            if tols[metric]["max"] is None and tols[metric]["min"] is None:
-                raise CaseError(file, f"validation.tolerances.{metric}", tol, "needs max or min")
-        from reference.steppers import STEPPERS
+        resolved.append(resolve_table(file, f"effects.{etype}", effect, spec, dim))
+    return resolved
 
-        known = tuple(vcls.metric_names(val)) + (STEPPER_METRICS if STEPPERS[out["pressure_solver"]["type"]].incompressible
-                                                 else ())
-        unknown = set(tols) - set(known)
-        if unknown:
-            m = sorted(unknown)[0]
-            raise CaseError(file, f"validation.tolerances.{m}", tols[m], f"validator {vtype} has no such metric (known: {', '.join(known)})")
-        val["tolerances"] = tols
-        out["validation"] = val
-    else:
-        out["validation"] = None
-    out["convergence"] = None
-    if "convergence" in raw:
-        if out["validation"] is None:
-            raise CaseError(file, "convergence", "<table>", "a convergence study needs a [validation] table")
-        out["convergence"] = resolve_convergence(file, raw["convergence"],
-                                                 resolve_validator(out["validation"]["type"], file, folder).metric_names(out["validation"]))
-    return out
+
+def _resolve_validation(file: str, v: Any, out: dict, folder: Path | None, dim: int) -> dict:
+    from reference.steppers import STEPPERS
+
+    if not isinstance(v, dict) or "type" not in v:
+        raise CaseError(file, "validation.type", "<missing>", "validation needs a type")
+    vtype = v["type"]
+    if not isinstance(vtype, str):
+        raise CaseError(file, "validation.type", vtype, f"unknown validator (known: {', '.join(sorted(VALIDATORS))})")
+    vcls = resolve_validator(vtype, file, folder)
+    spec = {"type": Param("str"), "tolerances": Param("table", {}), **vcls.parameters}
+    val = resolve_table(file, "validation", v, spec, dim)
+    tols = {}
+    for metric, tol in val["tolerances"].items():
+        tols[metric] = resolve_table(file, f"validation.tolerances.{metric}", tol, TOLERANCE_SCHEMA, dim)
+        if tols[metric]["max"] is None and tols[metric]["min"] is None:
+            raise CaseError(file, f"validation.tolerances.{metric}", tol, "needs max or min")
+    incompressible = STEPPERS[out["pressure_solver"]["type"]].incompressible
+    known = tuple(vcls.metric_names(val)) + (STEPPER_METRICS if incompressible else ())
+    unknown = set(tols) - set(known)
+    if unknown:
+        m = sorted(unknown)[0]
+        raise CaseError(file, f"validation.tolerances.{m}", tols[m], f"validator {vtype} has no such metric (known: {', '.join(known)})")
+    val["tolerances"] = tols
+    return val
 
 
 PRESSURE_EFFECTS = ("pressure_monaghan1992", "pressure_mueller2003")
@@ -620,4 +650,6 @@ def resolve_convergence(file: str, raw: dict, validator_metrics: tuple[str, ...]
                             "convergence.extrapolate")
         tols[name] = resolve_table(file, f"convergence.tolerances.{name}", tol, TOLERANCE_SCHEMA, None)
     conv["tolerances"] = tols
+    if not conv["extrapolate"]:  # written only where given: a study without it keeps its case hash
+        del conv["extrapolate"]
     return conv

@@ -25,19 +25,20 @@ def _overrides(pairs: list[str]) -> dict:
 
 
 def cmd_cases(args) -> int:
-    from skelsph.case import available_cases, read_case_tables
+    from skelsph.case import available_cases, load_case, read_case_tables
 
     rows = []
     for path in available_cases():
         raw = read_case_tables(path)
         c = raw.get("case", {})
+        needs = ",".join(case_extras(load_case(path, tier=None))) or "-"  # beyond the core install
         rows.append((c.get("group", "canonical"), path.stem, f"{c.get('dimension', '?')}D",
-                     ",".join(sorted(raw.get("tiers", {}))) or "-", c.get("description", "")))
-    print(f"{'case':28s} {'dim':4s} {'tiers':12s} description")
+                     ",".join(sorted(raw.get("tiers", {}))) or "-", needs, c.get("description", "")))
+    print(f"{'case':28s} {'dim':4s} {'tiers':18s} {'needs':20s} description")
     for group in sorted({r[0] for r in rows}):
         print(f"\n[{group}]")
-        for _, name, dim, tiers, description in sorted(r for r in rows if r[0] == group):
-            print(f"{name:28s} {dim:4s} {tiers:12s} {description}")
+        for _, name, dim, tiers, needs, description in sorted(r for r in rows if r[0] == group):
+            print(f"{name:28s} {dim:4s} {tiers:18s} {needs:20s} {description}")
     print(f"\n{len(rows)} cases; run one with `skelsph run CASE --tier coarse`")
     return 0
 
@@ -66,6 +67,7 @@ def cmd_show(args) -> int:
         print(*a, file=sys.stderr)
 
     v = case["validation"]
+    say(f"needs: {', '.join(case_extras(case)) or 'the core install only'} (pip install 'skelsph[EXTRA]')")
     say("gates:" if v and v.get("tolerances") else "gates: none")
     for metric, tol in ((v or {}).get("tolerances") or {}).items():
         bounds = " and ".join(f"{k} {tol[k]:g}" for k in ("min", "max") if tol.get(k) is not None)
@@ -377,22 +379,35 @@ def _installed(module: str) -> bool:
         return False
 
 
+def case_modules(case) -> set[str]:
+    """The optional modules a run of ``case`` imports (its control's fit check and targets, its validator's
+    companions), beyond the core."""
+    from skelsph.validators import resolve_validator
+
+    needed = set()
+    if case.effect("skeletal_control") is not None:
+        needed.add("cvxpy")  # every RBF fit is cross-checked
+        for k in case.effect("skeletal_control")["keyframes"]:
+            needed |= {"letters": {"matplotlib"}, "mesh": {"pyvista"}}.get(k["target"]["type"], set())
+    validation = case["validation"]
+    if validation:
+        needed |= set(getattr(resolve_validator(validation["type"], case.file), "requires", ()))
+    return needed
+
+
+def case_extras(case) -> list[str]:
+    """The extras (pyproject's optional-dependencies) that bring what ``case`` needs."""
+    return sorted({EXTRAS[m][0] for m in case_modules(case)})
+
+
 def check_extras(cases=(), variant: str = "reference", page: bool = False) -> None:
     """Refuse, before any work, a command whose cases or options need optional modules that are missing:
     one line naming every missing one and the extras that bring them (exit 2, nothing written)."""
-    from skelsph.validators import resolve_validator
-
     needed = {"numba"} if variant != "reference" else set()
     if page:
         needed |= {"numba", "jinja2", "matplotlib"}
     for case in cases:
-        if case.effect("skeletal_control") is not None:
-            needed.add("cvxpy")  # every RBF fit is cross-checked
-            for k in case.effect("skeletal_control")["keyframes"]:
-                needed |= {"letters": {"matplotlib"}, "mesh": {"pyvista"}}.get(k["target"]["type"], set())
-        validation = case["validation"]
-        if validation:
-            needed |= set(getattr(resolve_validator(validation["type"], case.file), "requires", ()))
+        needed |= case_modules(case)
     missing = sorted(m for m in needed if not _installed(m))
     if missing:
         extras = sorted({EXTRAS[m][0] for m in missing})

@@ -72,7 +72,7 @@ def run_convergence(name: str, out: str | Path, overrides: dict | None = None, j
         grid_order = eulerian.observed_order([g["cells"] for g in gm], [g["errors"][m] for g in gm]) if gm else None
         orders[m] = {"sph": sph_order, "grid": grid_order}
     extrapolated = {}
-    for m in conv["extrapolate"]:
+    for m in conv.get("extrapolate", []):
         order, limit = richardson(spacings, [row["errors"][m] for row in sph])
         extrapolated[m] = {"spacings": spacings, "values": [row["errors"][m] for row in sph],
                            "richardson_order": order, "extrapolated": limit}

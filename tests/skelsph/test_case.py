@@ -154,11 +154,16 @@ def test_cli_exits_2_with_one_line_and_no_traceback(tmp_path):
         assert len(lines) == 1 and lines[0].startswith("error: ")
 
 
-def test_cli_lists_cases():
+def test_cli_lists_cases_with_what_each_needs():
+    """`skelsph cases` lists every case with the extras a run of it needs beyond the core; `show` says it too."""
     out = _cli("cases")
     assert out.returncode == 0
     for name in ("free_fall", "hydrostatic_column_2d", "hydrostatic_column_3d", "dam_break_2d", "dam_break_3d"):
         assert name in out.stdout
+    needs = {line.split()[0]: line.split()[3] for line in out.stdout.splitlines() if len(line.split()) > 3}
+    assert needs["couette_2d"] == "eulerian" and needs["letters_path_2d"] == "crosscheck,viz"
+    assert needs["free_fall"] == "-" and needs["sphere_keyframe_2d"] == "crosscheck"
+    assert "needs: eulerian" in _cli("show", "couette_2d").stderr
 
 
 def test_report_from_missing_or_empty_results_exits_2_and_writes_nothing(tmp_path):
@@ -278,11 +283,28 @@ def test_the_twins_state_only_their_differences():
     its base's lines); `skelsph show` prints it resolved, without extends."""
     from skelsph.case import case_path, read_toml
 
+    from skelsph.case import read_case_tables
+
+    def restated(mine, theirs, where=""):
+        """Keys of ``mine`` whose values equal ``theirs``' (the base's): what a twin need not write."""
+        same = []
+        for key, value in mine.items():
+            if isinstance(value, dict) and isinstance(theirs.get(key), dict):
+                same += restated(value, theirs[key], f"{where}{key}.")
+            elif key in theirs and theirs[key] == value:
+                same.append(where + key)
+        return same
+
     for twin, base in TWINS.items():
         raw = read_toml(case_path(twin))
         assert raw["case"]["extends"] == base, twin
-        lines = len(case_path(twin).read_text().splitlines())
-        assert lines <= 0.6 * len(case_path(base).read_text().splitlines()), (twin, lines)
+        tables = read_case_tables(case_path(base))
+        same = restated({k: v for k, v in raw.items() if k not in ("case", "effects")}, tables)
+        for entry in raw.get("effects", []):
+            theirs = next((e for e in tables["effects"] if e["type"] == entry["type"]), {})
+            same += [f"effects.{entry['type']}.{k}" for k in restated(entry, theirs) if k != "type"]
+        assert not same, (twin, same)
+        assert len(case_path(twin).read_text().splitlines()) < len(case_path(base).read_text().splitlines()), twin
     out = _cli("show", "sphere_keyframe_2d_paper")
     assert out.returncode == 0 and "extends" not in out.stdout and 'type = "pressure_mueller2003"' in out.stdout
 

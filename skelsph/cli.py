@@ -428,14 +428,7 @@ TIER_HELP = (f"one of {_tiers()} (the built-in cases' tiers; a case file may def
              "[tiers] runs at any) (default: coarse)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The command line: one subcommand per job (docs/cli.md is generated from it)."""
-    from skelsph import __version__
-
-    parser = argparse.ArgumentParser(prog="skelsph", description="controllable SPH: reference, validation, reports")
-    parser.add_argument("--version", action="version", version=f"skelsph {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _add_run(sub) -> None:
     p = sub.add_parser("run", help="run one case and write its results directory")
     p.add_argument("case", nargs="?", help="case name (see `skelsph cases`) or path to a .toml file")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
@@ -452,6 +445,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=int, metavar="N", help="stop after N steps (a smoke run; no metrics)")
     p.set_defaults(func=cmd_run)
 
+
+def _add_validate(sub) -> None:
     p = sub.add_parser("validate", help="run cases, print the metric table, exit 1 on any failure")
     p.add_argument("cases", nargs="*")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
@@ -463,6 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="implementation of every run (a compiled one with the reference's code where it has no twin)")
     p.set_defaults(func=cmd_validate)
 
+
+def _add_show(sub) -> None:
     p = sub.add_parser("show", help="the resolved case, its gates, particle count and an estimated cost")
     p.add_argument("case")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
@@ -471,6 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="name the printed case NAME (to save as NAME.toml: a case's name is its file's stem)")
     p.set_defaults(func=cmd_show)
 
+
+def _add_converge(sub) -> None:
     p = sub.add_parser("converge", help="run a case's [convergence] study: errors and orders, SPH and py-pde")
     p.add_argument("case")
     p.add_argument("--set", action="append", metavar="KEY=VALUE")
@@ -479,6 +478,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variant", default="numba", choices=tuple(VARIANTS), help="implementation of every run (default numba)")
     p.set_defaults(func=cmd_converge)
 
+
+def _add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="accuracy against cost: cases x options x variants, table and Pareto plots")
     p.add_argument("cases", nargs="+")
     p.add_argument("--tier", default="coarse", help="a tier or comma-separated tiers: " + TIER_HELP)
@@ -492,6 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rerun every point, also those with a saved result")
     p.set_defaults(func=cmd_sweep)
 
+
+def _add_search(sub) -> None:
     p = sub.add_parser("search", help="the fair search of the control methods' free parameters (equal budgets)")
     p.add_argument("cases", nargs="*", help="figure cases (default: all five)")
     p.add_argument("--methods", default="published,skeletal",
@@ -503,9 +506,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--confirm", metavar="TIER", help="then run every method's best member once at TIER (e.g. fine)")
     p.set_defaults(func=cmd_search)
 
+
+def _add_cases(sub) -> None:
     p = sub.add_parser("cases", help="list the cases")
     p.set_defaults(func=cmd_cases)
 
+
+def _add_history(sub) -> None:
     p = sub.add_parser("history", help="accuracy and speed across commits: record builds, run old commits, write history.html")
     p.add_argument("--dir", help="the history folder (default reports/history; history.jsonl in it)")
     p.add_argument("--record", nargs="+", metavar="SUMMARY", help="add a report's summary.json or a validate run's validation.json")
@@ -516,6 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="where history.html goes (default: the history folder)")
     p.set_defaults(func=cmd_history)
 
+
+def _add_report(sub) -> None:
     p = sub.add_parser("report", help="run every case and write the HTML report (reports/latest/index.html)")
     p.add_argument("cases", nargs="*", help="cases to run (default: every case with a validation table)")
     p.add_argument("--tier", default="coarse", help=TIER_HELP)
@@ -533,17 +542,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-history", action="store_true", help="do not record this build in the history")
     p.set_defaults(func=cmd_report)
 
+
+def _add_faults(sub) -> None:
     p = sub.add_parser("faults", help="inject plausible bugs (as case overrides) and show which metric catches each")
     p.add_argument("--out", default="runs/faults")
     p.add_argument("--jobs", type=int, help="processes (default: one per core)")
     p.add_argument("--variant", default="numba", choices=tuple(VARIANTS))
     p.set_defaults(func=cmd_faults)
 
+
+def _add_throughput(sub) -> None:
     p = sub.add_parser("throughput", help="step time of reference and numba on the dam break at several sizes, and the scaling figure")
     p.add_argument("--full", action="store_true", help="up to 2D 100k and 3D 50k fluid particles (minutes)")
     p.add_argument("--steps", type=int, default=30, help="timed steps per point, from the column in motion (their mean)")
     p.add_argument("--out", default="runs/throughput")
     p.set_defaults(func=cmd_throughput)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line: one subcommand per job (docs/cli.md is generated from it)."""
+    from skelsph import __version__
+
+    parser = argparse.ArgumentParser(prog="skelsph", description="controllable SPH: reference, validation, reports")
+    parser.add_argument("--version", action="version", version=f"skelsph {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_run(sub)
+    _add_validate(sub)
+    _add_show(sub)
+    _add_converge(sub)
+    _add_sweep(sub)
+    _add_search(sub)
+    _add_cases(sub)
+    _add_history(sub)
+    _add_report(sub)
+    _add_faults(sub)
+    _add_throughput(sub)
     return parser
 
 

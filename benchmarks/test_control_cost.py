@@ -19,7 +19,7 @@ CONTROL_CASES = ["sphere_keyframe_2d", "sphere_keyframe_3d", "letters_path_2d", 
 
 
 def _control(sim):
-    return next(e for e in sim.effects if e.name == "skeletal_control")
+    return sim.effect("skeletal_control")
 
 
 @pytest.mark.parametrize("name", CONTROL_CASES)

@@ -21,7 +21,7 @@ TIMES = (0.0, 0.3, 0.6, 1.0)  # s: the block, in flight, the disk reached, the d
 def main(out: Path = Path("docs/img/sphere_keyframe_2d.png")) -> Path:
     case = load_case("sphere_keyframe_2d", tier="coarse")
     sim = build(case, "numba", fallback=True)
-    control = next(e for e in sim.effects if e.name == "skeletal_control")
+    control = sim.effect("skeletal_control")
     fig, axes = plt.subplots(1, len(TIMES), figsize=(11, 2.9))
     circle = np.linspace(0, 2 * np.pi, 200)
     for ax, t in zip(axes, TIMES):

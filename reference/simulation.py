@@ -133,6 +133,10 @@ class Simulation:
         self.penetrated = np.zeros(state.n, dtype=bool)  # ... before them
         self._walls = walls
 
+    def effect(self, name: str):
+        """The declared effect of that name (its case-file type), or None."""
+        return next((e for e in self.effects if e.name == name), None)
+
     def step(self, t_limit: float) -> float:
         """One step, never past ``t_limit`` (s); returns the step taken (s)."""
         t0 = perf_counter()

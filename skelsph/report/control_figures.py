@@ -28,7 +28,7 @@ def control_skeletons(case_name: str, tier: str = "coarse"):
 
     case = load_case(case_name, tier=tier)
     sim = build(case)
-    return case, next(e for e in sim.effects if e.name == "skeletal_control")
+    return case, sim.effect("skeletal_control")
 
 
 def _axes_of(dim):

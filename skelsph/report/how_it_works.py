@@ -203,7 +203,7 @@ def control_force_figure(out: Path) -> Path:
     from reference.context import StepContext
 
     sim = build(load_case("sphere_keyframe_2d", tier="coarse"))
-    eff = next(e for e in sim.effects if e.name == "skeletal_control")
+    eff = sim.effect("skeletal_control")
     target_t = 0.3 * sim.time_settings["end"]
     while sim.state.time < target_t:
         sim.step(target_t)

@@ -114,7 +114,7 @@ class FrameTracker(Tracker):
 
     @staticmethod
     def _control(sim):
-        return next((e for e in sim.effects if e.name == "skeletal_control"), None)
+        return sim.effect("skeletal_control")
 
     def start(self, sim):
         (self.out / "frames").mkdir(exist_ok=True)

@@ -32,7 +32,7 @@ class FreeFallExact(Validator):
     def evaluate(self, sim, history, companions):
         x0, v0, t0 = self.initial
         g = np.asarray(self.params["gravity"]) if self.params["gravity"] is not None else \
-            next(e for e in sim.effects if e.name == "gravity").g
+            sim.effect("gravity").g
         t = sim.state.time - t0
         x, v = analytic.free_fall(x0, v0, g, t)
         f = sim.state.fluid

@@ -120,7 +120,7 @@ class HydrostaticExact(Validator):
         return out
 
     def evaluate(self, sim, history, companions):
-        g = self.params["gravity"] or float(np.linalg.norm(next(e for e in sim.effects if e.name == "gravity").g))
+        g = self.params["gravity"] or float(np.linalg.norm(sim.effect("gravity").g))
         out = self.errors(sim.state, sim.settings.eos, g, sim.settings.support_radius, sim.settings.density_kernel)
         settled = [h["max_speed"] for h in history if h["t"] >= self.params["settle_time"]]
         out["max_speed"] = float(max(settled) / math.sqrt(g * self.H)) if settled else math.nan

@@ -70,7 +70,7 @@ class ShapeMatch(Validator):
         self.mass0 = None
 
     def _control(self, sim):
-        c = next((e for e in sim.effects if e.name == "skeletal_control"), None)
+        c = sim.effect("skeletal_control")
         if c is None:
             raise CaseError(self.case.file, "validation.type", self.name, "shape_match needs a skeletal_control effect")
         return c

@@ -88,7 +88,7 @@ def test_every_control_case_names_its_method():
 def _control(name="sphere_keyframe_2d", **overrides):
     case = load_case(name, overrides={f"{CONTROL}.{k}": v for k, v in overrides.items()})
     sim = build(case)
-    return case, next(e for e in sim.effects if e.name == "skeletal_control")
+    return case, sim.effect("skeletal_control")
 
 
 def test_the_shape_field_is_the_fitted_rbf_density_moved_with_the_skeleton():

@@ -52,6 +52,6 @@ def test_the_build_passes_its_fit_cache_and_replaces_no_global(tmp_path, monkeyp
     assert isinstance(memo, skeleton_cache.FolderMemo) and memo.folder == tmp_path and skeleton_cache.fit_cache() is memo
     mine: dict = {}
     sim = build(load_case("sphere_keyframe_2d"), fit_cache=mine)
-    control = next(e for e in sim.effects if e.name == "skeletal_control")
+    control = sim.effect("skeletal_control")
     assert control._fits is mine and len(mine) >= 2  # one skeleton and fit per distinct keyframe target
     assert skeletal_control.PROCESS_FITS == before

@@ -390,7 +390,7 @@ def test_morris_in_the_pressure_pass_equals_its_own_loop(name, viscosity):
     for _ in range(30):
         sim.step(case["time"]["end"])
     pressure = next(e for e in sim.effects if e.name.startswith("pressure"))
-    morris = next(e for e in sim.effects if e.name == viscosity)
+    morris = sim.effect(viscosity)
     assert pressure.morris_with is morris and morris.fused_pressure is pressure
     ctx = NumbaStepContext(sim.state, sim.settings)
     fused = (morris.acceleration(ctx), pressure.acceleration(ctx))  # Morris first: either may start the pass

@@ -19,16 +19,7 @@ from .constraints import adapt_constraints
 from .context import NumbaStepContext
 from .effects import COMPILED, PAIRLESS
 
-
-
-def _dfsph_jacobi(ctx, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
-    """DFSPH's Jacobi loop on this variant's context (NumbaStepContext.dfsph_jacobi), for a context of it."""
-    if not isinstance(ctx, NumbaStepContext):
-        return None
-    return ctx.dfsph_jacobi(solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations)
-
-
-STEPPER_PARTS = {"dfsph": {"jacobi": _dfsph_jacobi}}  # what this variant compiles for a stepper (Variant.stepper_parts)
+from .steppers import STEPPER_PARTS
 
 __all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
            "STEPPER_PARTS"]

@@ -17,5 +17,7 @@ from .adapt import adapt, missing, missing_types  # noqa: E402
 from .constraints import adapt_constraints  # noqa: E402
 from .context import NumbaStepContext  # noqa: E402
 from .effects import COMPILED, PAIRLESS  # noqa: E402
+from .steppers import STEPPER_PARTS  # noqa: E402
 
-__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS"]
+__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
+           "STEPPER_PARTS"]

@@ -29,11 +29,14 @@ def blocks(page: str, language: str) -> list[str]:
 
 
 @pytest.mark.slow(seconds=12)
-def test_the_add_a_case_tutorial_runs_as_written(tmp_path):
+def test_the_add_a_case_tutorial_runs_as_written(tmp_path, monkeypatch):
     script = "set -e\n" + "\n".join(blocks("add-a-case.md", "bash"))
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     out = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    monkeypatch.setattr(sys, "path", list(sys.path))  # loading it imports the tutorial's my_checks from its folder:
+    monkeypatch.setitem(sys.modules, "my_checks", None)  # both are put back after the test
+    del sys.modules["my_checks"]
     assert load_case(tmp_path / "my_box.toml", tier=None).name == "my_box"
     metrics = json.loads((tmp_path / "runs" / "my_box" / "metrics.json").read_text())
     energy = metrics["metrics"]["energy_growth_max"]

@@ -47,8 +47,20 @@ def report(tmp_path_factory):
     for name, overrides in SMALL.items():
         run_case(load_case(name, tier="coarse", overrides=overrides), runs / name, progress=False)
     perf = measure_throughput({"2d_1k": ("dam_break_2d", 0.05715 / 16)}, steps=1, threads=(1,))
-    page = build_report(runs, root / "out", "coarse", previous=None, perf=perf, sweeps=[], movies=True)
+    from skelsph.studies import calibration
+
+    budget = calibration.budget_verdict("make report", {"cases": 100.0, "faults": 20.0},
+                                        {"unit_seconds": 2 * calibration.REFERENCE_UNIT_SECONDS})
+    page = build_report(runs, root / "out", "coarse", previous=None, perf=perf, sweeps=[], movies=True, budget=budget)
     return page
+
+
+def test_the_page_states_the_time_budget_in_calibration_units(report):
+    """The budget's verdict on the page: each phase in seconds and units, the total against the budget in
+    units (here a machine twice as slow as the reference one: 120 s are 29 units of 439)."""
+    text = report.read_text()
+    assert "Time budget (make report)" in text and "calibration units" in text
+    assert "120 s = 29.27 units, met" in text
 
 
 def test_every_reference_exists(report):

@@ -74,7 +74,7 @@ def test_observable_metrics_are_checked_against_the_case(tmp_path):
 
 
 def test_a_validator_from_outside_the_package(tmp_path, monkeypatch):
-    (tmp_path / "my_checks.py").write_text(textwrap.dedent("""
+    (tmp_path / "ke_checks_outside.py").write_text(textwrap.dedent("""
         import numpy as np
         from skelsph.validators import Validator
 
@@ -91,20 +91,20 @@ def test_a_validator_from_outside_the_package(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     text = FREE_FALL.split("[validation]")[0] + textwrap.dedent("""
         [validation]
-        type = "my_checks:KineticEnergyExact"
+        type = "ke_checks_outside:KineticEnergyExact"
         [validation.tolerances]
         energy_rel_error = { max = 1e-12 }
         [tiers.coarse]
         """)
     path = tmp_path / "ke.toml"
     path.write_text(text)
-    import my_checks
+    import ke_checks_outside
 
-    my_checks.KineticEnergyExact.params_speed = V_END
-    assert issubclass(my_checks.KineticEnergyExact, Validator)
+    ke_checks_outside.KineticEnergyExact.params_speed = V_END
+    assert issubclass(ke_checks_outside.KineticEnergyExact, Validator)
     r = run_case(load_case(path), tmp_path / "ke", frames=False, progress=False)
     assert r["passed"] and r["metrics"]["energy_rel_error"]["value"] < 1e-12
-    path.write_text(text.replace("my_checks:KineticEnergyExact", "my_checks:NoSuchClass"))
+    path.write_text(text.replace("ke_checks_outside:KineticEnergyExact", "ke_checks_outside:NoSuchClass"))
     with pytest.raises(CaseError, match="cannot import"):
         load_case(path)
 

@@ -73,7 +73,8 @@ def test_the_docs_build_strictly_from_a_plain_mkdocs_build(tmp_path):
 
     import pytest
 
-    pytest.importorskip("mkdocstrings")
+    pytest.importorskip("mkdocstrings", reason="the docs extra (pip install 'skelsph[docs]') is not installed; "
+                        "make test installs it, so only a partial install skips the docs build")
     mkdocs = shutil.which("mkdocs", path=str(Path(sys.executable).parent))
     out = subprocess.run([mkdocs, "build", "--strict", "--quiet", "--site-dir", str(tmp_path / "site")], cwd=ROOT,
                          capture_output=True, text=True, timeout=300)

@@ -36,7 +36,6 @@ import json
 import math
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import time
@@ -211,7 +210,7 @@ def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
     """One run of each side at ``scene`` (the peer at ``cfl``), after the peer's volume map is built: where a
     step goes, phase by phase, each code timed by its own timers (skelsph.studies.race.phase_profile).
     Writes OUT/profile.json (appended per scene and threads) and OUT/profile.md."""
-    from skelsph.studies.race import phase_profile, profile_table
+    from skelsph.studies.race import phase_profile, profile_table, valid
 
     work = out / "work" / f"profile-{scene}-{threads}t"
     scene_dir = work / "peer-scene"
@@ -226,7 +225,7 @@ def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
     path = out / "profile.json"
     record = json.loads(path.read_text()) if path.exists() else {"profiles": []}
     entry = {"scene": scene, "threads": threads, "peer_cfl": cfl, "machine": _machine(),
-             "valid": {"skelsph": valid_run(ours), "peer": valid_run(peer)}, **phase_profile(ours, peer)}
+             "valid": {"skelsph": valid(ours), "peer": valid(peer)}, **phase_profile(ours, peer)}
     record["profiles"] = [p for p in record["profiles"] if (p["scene"], p["threads"]) != (scene, threads)] + [entry]
     path.write_text(json.dumps(record, indent=1))
     lines = ["# Where a step goes: skelsph against SPlisHSPlasH, phase by phase", "",
@@ -240,12 +239,6 @@ def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
                   profile_table(p)]
     (out / "profile.md").write_text("\n".join(lines))
     return entry
-
-
-def valid_run(rec: dict) -> bool:
-    from skelsph.studies.race import valid
-
-    return valid(rec)
 
 
 def _label(rec: dict) -> str:

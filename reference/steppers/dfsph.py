@@ -274,7 +274,6 @@ class DivergenceFreeSPH:
         """BK17 Algorithm 3 on ``ctx.state.velocity`` = v* (in place)."""
         st = ctx.state
         fluid = st.fluid
-        n_fluid = max(int(fluid.sum()), 1)
         rho, rho0 = ctx.dfsph_density, self.rest_density
         if self.kappa is None:  # the first step: zero, or the weight of a fluid at rest (initial_pressure)
             kappa = self.first_kappa if self.first_kappa is not None else np.zeros(st.n)

@@ -21,7 +21,6 @@ or a ``[validation] type = "module:Class"`` in the case file (``resolve_validato
 from __future__ import annotations
 
 import importlib
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -137,7 +137,7 @@ def _lattice_state(points, spacing, rest_density):
 def test_part_iou_sees_a_missing_finger_or_letter_that_the_global_iou_forgives(name):
     """Fluid on the lattice inside the target scores IoU ~1 and every part ~1; take one part away (the
     thumb, or the letter S) and part_iou_min falls below its gate while the global IoU stays high."""
-    from reference.control.targets import capsule_distance, make_target
+    from reference.control.targets import capsule_distance
     from reference.smoothing_kernels import make_kernel
     from skelsph.build import lattice
     from skelsph.run import make_validator

@@ -24,7 +24,7 @@ lint: $(STAMP)
 	$(BIN)/lint-imports --no-cache
 
 test: lint
-	$(BIN)/python -m pytest -n auto --durations=30
+	$(BIN)/python -m pytest -n auto --dist loadgroup --durations=30
 
 docs: $(STAMP)
 	$(BIN)/mkdocs build --strict --quiet  # its hook (docs/hooks.py) writes the generated pages

@@ -1,14 +1,20 @@
 import os
 
-# pytest-xdist runs one test process per core (`make test`: -n auto): numba's threads in each would
-# oversubscribe the cores (a small run then takes 10-30x longer). One thread per test process; the
+# pytest-xdist runs one test process per core (`make test`: -n auto): numba's or BLAS's threads in each
+# would oversubscribe the cores (a small run then takes 10-30x longer, a fit 4x). One thread per test
+# process, for numba (read when numba is imported; with one thread its loops compile as plain loops,
+# variants/numba/jit.py), BLAS and OpenMP (set here for subprocesses, limited here for this one); the
 # benchmarks (not collected here) measure threads.
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+for _var in ("NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import numpy as np
 import pytest
 
 from skelsph.case import load_case
+from skelsph.studies.executor import share_the_cores
+
+share_the_cores(int(os.environ["OPENBLAS_NUM_THREADS"]))  # numpy may have been imported before this file
 
 
 def pytest_collection_modifyitems(config, items):

@@ -33,8 +33,20 @@ def executor(spec: str = "local", jobs: int | None = None, fresh_workers: bool =
     if spec != "local":
         raise CaseError("--executor", "executor", spec, "expected 'local' or 'dask://HOST:PORT'")
     kwargs = {"max_tasks_per_child": 1} if fresh_workers else {}
-    with ProcessPoolExecutor(max_workers=max(1, jobs or os.cpu_count() or 1), **kwargs) as pool:
+    workers = max(1, jobs or os.cpu_count() or 1)
+    with ProcessPoolExecutor(max_workers=workers, initializer=share_the_cores,
+                             initargs=(max(1, (os.cpu_count() or 1) // workers),), **kwargs) as pool:
         yield pool
+
+
+def share_the_cores(threads: int) -> None:
+    """Limit this process's BLAS and OpenMP threads to ``threads`` (a pool process: the cores over the
+    processes). OpenBLAS's threads spin while they wait for work, so processes that together run more
+    of them than there are cores slow each other many times over (an RBF fit beside one busy process:
+    15 s with one BLAS thread, 65 s with two, on 2 cores)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=threads)
 
 
 def worker_count(jobs: int | None, n_calls: int) -> int:

@@ -123,7 +123,13 @@ class ShapeMatch(Validator):
 
         key = (tuple(np.round(lo, 12)), tuple(np.round(hi, 12)), voxel)
         if getattr(self, "_voxels", (None,))[0] != key:
-            grid = voxelise_inside(target.inside, lo, hi, voxel, self.case.dim)
+            def inside(centres):  # outside the target's box is outside the target: it is asked nothing there
+                near = _near_box(centres, target, voxel)
+                out = np.zeros(len(centres), bool)
+                out[near] = target.inside(centres[near])
+                return out
+
+            grid = voxelise_inside(inside, lo, hi, voxel, self.case.dim)
             self._voxels = (key, grid, self._part_regions(target, grid, spacing))
         return self._voxels[1], self._voxels[2]
 
@@ -137,11 +143,12 @@ class ShapeMatch(Validator):
         if hasattr(target, "fingers"):
             from reference.control.targets import capsule_distance
 
-            dist = np.stack([capsule_distance(centres, a, b, r) for a, b, r in target.segments])
-            nearest = np.argmin(dist, axis=0)
-            close = dist.min(axis=0) <= spacing
+            near = np.flatnonzero(_near_box(centres, target, spacing + grid.spacing))  # none beyond is within dx
+            dist = np.stack([capsule_distance(centres[near], a, b, r) for a, b, r in target.segments])
+            nearest = np.full(len(centres), -1)
+            nearest[near] = np.where(dist.min(axis=0) <= spacing, np.argmin(dist, axis=0), -1)
             first = len(target.segments) - len(target.fingers())  # the fingers are the last segments
-            return [((nearest == k) & close).reshape(grid.mask.shape) for k in range(first, len(target.segments))]
+            return [(nearest == k).reshape(grid.mask.shape) for k in range(first, len(target.segments))]
         labels, n = ndimage.label(grid.mask)
         if n < 2:
             return []
@@ -306,3 +313,9 @@ def control_figure(runs: list[Path], out: Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _near_box(centres, target, margin):
+    """Which of ``centres`` lie in the target's bounding box widened by ``margin`` (m)."""
+    lo, hi = target.bounds()
+    return np.all((centres >= lo - margin) & (centres <= hi + margin), axis=1)

@@ -55,6 +55,7 @@ def report(tmp_path_factory):
     return page
 
 
+@pytest.mark.xdist_group("report_page")  # one process builds the module's report fixture
 def test_the_page_states_the_time_budget_in_calibration_units(report):
     """The budget's verdict on the page: each phase in seconds and units, the total against the budget in
     units (here a machine twice as slow as the reference one: 120 s are 29 units of 439)."""
@@ -63,6 +64,7 @@ def test_the_page_states_the_time_budget_in_calibration_units(report):
     assert "120 s = 29.27 units, met" in text
 
 
+@pytest.mark.xdist_group("report_page")  # one process builds the module's report fixture
 def test_every_reference_exists(report):
     out = report.parent
     assert (out / "how_it_works.html").exists()
@@ -88,6 +90,7 @@ def _chromium():
     return None
 
 
+@pytest.mark.xdist_group("report_page")  # one process builds the module's report fixture
 @pytest.mark.skipif(_chromium() is None, reason="no chromium on this machine (.ci/run installs the Debian package)")
 def test_page_loads_in_headless_chromium(report, tmp_path):
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

@@ -68,6 +68,7 @@ def wait_for_checkpoint(proc, out: Path, after_bytes: int = 0) -> None:
     raise AssertionError("no checkpoint within 120 s")
 
 
+@pytest.mark.xdist_group("resume_run")  # one process builds the module's uninterrupted fixture
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
 def test_killed_run_resumes_bitwise_identical(tmp_path, uninterrupted, sig, capsys):
     out = tmp_path / "run"
@@ -91,6 +92,7 @@ def test_killed_run_resumes_bitwise_identical(tmp_path, uninterrupted, sig, caps
     assert not (out / CHECKPOINT).exists()
 
 
+@pytest.mark.xdist_group("resume_run")  # one process builds the module's uninterrupted fixture
 def test_resume_refuses_a_complete_run_and_a_missing_checkpoint(tmp_path, uninterrupted, capsys):
     assert main(["run", "--resume", str(uninterrupted)]) == 2
     assert "complete" in capsys.readouterr().err

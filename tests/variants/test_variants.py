@@ -524,14 +524,19 @@ def test_compiled_colour_image_equals_the_reference(dim, kernel):
 
 def test_the_compiled_code_is_cached_in_the_user_cache_folder_only_for_skelsph():
     """numba's cache of variants/numba goes to the user's cache folder (a read-only install caches too),
-    set only while skelsph's functions are decorated: numba's global setting is left as it was."""
+    one folder per build (mode, threaded or plain), set only while skelsph's functions are decorated:
+    numba's global setting is left as it was."""
+    import os
+
     import numba
     import platformdirs
 
     from variants.numba import jit, neighbours
+    from variants.numba_fastmath import jit as fast_jit
 
-    if jit.CACHE_DIR is None:
-        pytest.skip("NUMBA_CACHE_DIR is set: numba's own setting rules")
-    assert jit.CACHE_DIR.is_relative_to(platformdirs.user_cache_dir("skelsph"))
+    root = os.environ.get("NUMBA_CACHE_DIR") or platformdirs.user_cache_dir("skelsph")
+    assert jit.CACHE_DIR.is_relative_to(root) and jit.CACHE_DIR != fast_jit.CACHE_DIR
+    assert jit.CACHE_DIR.name == f"float64-{'threaded' if jit.THREADED else 'serial'}"
+    assert fast_jit.CACHE_DIR.name.startswith("fastmath-")
     assert neighbours._search._cache._cache_path.startswith(str(jit.CACHE_DIR))
-    assert numba.config.CACHE_DIR == ""
+    assert numba.config.CACHE_DIR == os.environ.get("NUMBA_CACHE_DIR", "")

@@ -3,18 +3,24 @@
 The default variant (``variants.numba``) is float64 without fastmath, so it can agree with the reference
 to rtol 1e-10. ``variants.numba_fastmath`` compiles these same sources with ``fastmath=True`` (LLVM may
 reassociate sums and use approximate reciprocals): its package sets ``MODE = "fastmath"`` and points its
-``__path__`` here, so each module is loaded a second time under that package with these flags. The
-fastmath build is not cached (numba's cache is keyed by source file and function, so two flag sets of
-one file must not share it): each process compiles it once, about 20-40 s on 2 cores.
+``__path__`` here, so each module is loaded a second time under that package with these flags. Each
+mode compiles and caches its own build (the same functions under another flag set: numba keys a cache
+entry by source file and function only, so each mode has a cache folder of its own, ``cache_root``).
 ``variants.numba_float32`` (``MODE = "float32"``) stores the positions the neighbour search reads and
 the neighbour lists (r_ij, |r_ij|) in float32, half the memory traffic of the lists; the sums still
 accumulate in float64 (the kernels' constants are float64), so its error is that of float32 positions
 and offsets, about 1e-7 of the domain size, not of float32 arithmetic.
-``cache=True`` keeps compiled code between runs (the first run of a fresh checkout pays the compilation,
-about 10-20 s on 2 cores), in the user's cache folder (``cache_root``: platformdirs' user cache of
-skelsph, e.g. ~/.cache/skelsph/numba/<folder hash> on Linux), not beside the sources, so a read-only
-install caches too; a ``NUMBA_CACHE_DIR`` the user sets is numba's own setting and wins. ``parallel=True`` turns the loops over particles into
-prange loops; the thread count is numba's (NUMBA_NUM_THREADS, or ``numba.set_num_threads``).
+``cache=True`` keeps compiled code between runs (the first run of a fresh checkout pays the compilation),
+in the user's cache folder (``cache_root``: platformdirs' user cache of skelsph, e.g.
+~/.cache/skelsph/numba/<folder hash>/float64-threaded on Linux), not beside the sources, so a read-only
+install caches too; a ``NUMBA_CACHE_DIR`` the user sets replaces the user cache folder
+(<NUMBA_CACHE_DIR>/skelsph/float64-threaded; numba adds the sources' path below it).
+``parallel`` turns the prange loops over particles into threaded loops; the thread count is numba's
+(NUMBA_NUM_THREADS, or ``numba.set_num_threads``). With one thread (NUMBA_NUM_THREADS=1 when skelsph is
+imported, as in the test processes) the prange loops are compiled as plain loops (``THREADED`` False):
+the same loops in the same order, compiled in a third of the time, since numba's parallel transform
+(parfors) is most of the compilation; tests/variants/test_threads.py holds the threaded build to the
+plain one.
 """
 
 from __future__ import annotations
@@ -28,15 +34,22 @@ import numpy as np
 MODE = getattr(sys.modules.get(__package__), "MODE", "float64")  # "fastmath", "float32": the sibling packages
 
 
+THREADED = numba.config.NUMBA_NUM_THREADS > 1  # False: prange loops compiled as plain loops (module doc)
+
+
 def cache_root() -> Path:
-    """Where this folder's compiled code is cached: <user cache>/skelsph/numba/<12 hex digits of this
-    folder's path> (two checkouts never share a cache)."""
+    """Where this build's compiled code is cached: <user cache>/skelsph/numba/<12 hex digits of this
+    folder's path>/<mode>-<threaded or serial>, or <NUMBA_CACHE_DIR>/skelsph/<mode>-<...> where the user
+    set one. Two checkouts, two modes, or the threaded and the plain build never share a cache."""
     import hashlib
 
+    build = f"{MODE}-{'threaded' if THREADED else 'serial'}"
+    if numba.config.CACHE_DIR:  # numba's own locator then adds the sources' path below it
+        return Path(numba.config.CACHE_DIR) / "skelsph" / build
     import platformdirs
 
     here = str(Path(__file__).resolve().parent)
-    return Path(platformdirs.user_cache_dir("skelsph")) / "numba" / hashlib.sha256(here.encode()).hexdigest()[:12]
+    return Path(platformdirs.user_cache_dir("skelsph")) / "numba" / hashlib.sha256(here.encode()).hexdigest()[:12] / build
 
 
 def _drop_stale_cache(root: Path) -> None:
@@ -59,17 +72,13 @@ def _drop_stale_cache(root: Path) -> None:
         pass
 
 
-CACHE_DIR = None if numba.config.CACHE_DIR else cache_root()  # None: the user's NUMBA_CACHE_DIR rules
-if MODE == "float64" and CACHE_DIR is not None:
-    _drop_stale_cache(CACHE_DIR)
+CACHE_DIR = cache_root()
+_drop_stale_cache(CACHE_DIR)
 
 
 def _cached_here(decorator):
     """``decorator`` (a numba.njit) applied with numba's cache folder set to CACHE_DIR: numba fixes a
     function's cache location when it decorates it, so only skelsph's functions go there."""
-    if CACHE_DIR is None:
-        return decorator
-
     def apply(fn):
         before, numba.config.CACHE_DIR = numba.config.CACHE_DIR, str(CACHE_DIR)
         try:
@@ -79,7 +88,7 @@ def _cached_here(decorator):
     return apply
 
 
-FLAGS = {"cache": MODE == "float64", "fastmath": MODE == "fastmath", "error_model": "numpy"}
+FLAGS = {"cache": True, "fastmath": MODE == "fastmath", "error_model": "numpy"}
 REAL = np.float32 if MODE == "float32" else np.float64  # positions of the search and the neighbour lists
 
 njit = _cached_here(numba.njit(**FLAGS))
@@ -91,5 +100,5 @@ njit_inline = _cached_here(numba.njit(inline="always", **FLAGS))
 # gufunc (a third of the compile time of the neighbour search) for work that is a small part of a step
 PARALLEL = {"prange": True, "numpy": False, "reduction": False, "setitem": False, "comprehension": False,
             "stencil": False, "fusion": False, "inplace_binop": False}
-njit_parallel = _cached_here(numba.njit(parallel=PARALLEL, **FLAGS))
+njit_parallel = _cached_here(numba.njit(parallel=PARALLEL if THREADED else False, **FLAGS))
 prange = numba.prange

@@ -1,30 +1,21 @@
-"""Declarative parameter specs shared by the case schema, effects and validators.
+"""Declarative parameter specs of the effects (and of the suite's case schema and validators).
 
 A ``Param`` states a key's type, default (or REQUIRED), unit and physical check, so every parameter's
-meaning and unit is written once and every bad value is refused with the same kind of message.
+meaning and unit is written once. Checking a table against its specs, and the error that names the
+file, key and value, are the suite's (skelsph/schema.py): the physics only declares.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
 REQUIRED = object()
 
 
-class CaseError(ValueError):
-    """A case file (or override) holds a value skelsph refuses. ``str()`` is one line naming
-    the file, the key and the value."""
-
-    def __init__(self, file: str, key: str, value: Any, reason: str):
-        self.file, self.key, self.value, self.reason = str(file), key, value, reason
-        super().__init__(f"{self.file}: key '{key}' = {value!r}: {reason}")
-
-
 class EffectParamError(ValueError):
-    """An effect refuses one of its parameters; build() turns it into a CaseError naming
-    ``effects.<type>.<key>`` in the case file."""
+    """An effect refuses one of its parameters (the suite names the file and ``effects.<type>.<key>``
+    when it reports it)."""
 
     def __init__(self, key: str, value: Any, reason: str):
         self.key, self.value, self.reason = key, value, reason
@@ -52,88 +43,3 @@ def non_negative(v):
     return None if v >= 0 else "must be >= 0"
 
 
-def _is_number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def coerce(file: str, key: str, value: Any, p: Param, dim: int | None) -> Any:
-    """Type-check and convert ``value`` for ``p``; raise CaseError naming file, key and value."""
-    def bad(reason):
-        raise CaseError(file, key, value, reason)
-
-    def finite_float(v):
-        if not _is_number(v):
-            bad(f"expected a number, got {type(v).__name__}")
-        v = float(v)
-        if math.isnan(v) or (math.isinf(v) and not (p.kind == "float" and p.default == math.inf)):
-            bad("must be a finite number")
-        return v
-
-    k = p.kind
-    if k == "float":
-        out = finite_float(value)
-    elif k == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            bad(f"expected an integer, got {type(value).__name__}")
-        out = int(value)
-    elif k == "bool":
-        if not isinstance(value, bool):
-            bad(f"expected true or false, got {type(value).__name__}")
-        out = value
-    elif k == "str":
-        if not isinstance(value, str):
-            bad(f"expected a string, got {type(value).__name__}")
-        if p.choices is not None and value not in p.choices:
-            bad(f"must be one of {', '.join(map(str, p.choices))}")
-        out = value
-    elif k in ("vector", "floats"):
-        if not isinstance(value, list):
-            bad(f"expected a list of numbers, got {type(value).__name__}")
-        if k == "vector" and dim is not None and len(value) != dim:
-            bad(f"expected {dim} components (the case dimension), got {len(value)}")
-        out = [finite_float(v) for v in value]
-    elif k in ("strs", "bools"):
-        want = str if k == "strs" else bool
-        if not isinstance(value, list) or not all(isinstance(v, want) for v in value):
-            bad(f"expected a list of {'strings' if want is str else 'booleans'}")
-        if p.choices is not None:
-            for v in value:
-                if v not in p.choices:
-                    bad(f"entry {v!r} must be one of {', '.join(map(str, p.choices))}")
-        out = list(value)
-    elif k == "table":
-        if not isinstance(value, dict):
-            bad(f"expected a table, got {type(value).__name__}")
-        out = value
-    elif k == "tables":
-        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-            bad("expected an array of tables")
-        out = value
-    else:  # pragma: no cover - programming error
-        raise AssertionError(k)
-    if p.check is not None:
-        reason = p.check(out)
-        if reason:
-            bad(reason)
-    return out
-
-
-def resolve_table(file: str, prefix: str, table: Any, spec: dict[str, Param], dim: int | None) -> dict:
-    """Check a table against ``spec``: unknown keys and missing required keys are refused, defaults
-    are filled in. Returns a new dict of coerced values."""
-    if not isinstance(table, dict):
-        raise CaseError(file, prefix, table, "expected a table")
-    for key in table:
-        if key not in spec:
-            known = ", ".join(sorted(spec)) or "none"
-            raise CaseError(file, f"{prefix}.{key}" if prefix else key, table[key], f"unknown key (known keys: {known})")
-    out = {}
-    for key, p in spec.items():
-        full = f"{prefix}.{key}" if prefix else key
-        if key in table:
-            out[key] = coerce(file, full, table[key], p, dim)
-        elif p.default is REQUIRED:
-            raise CaseError(file, full, "<missing>", "required key is missing")
-        else:
-            out[key] = p.default
-    return out

@@ -18,7 +18,8 @@ from reference.context import SPHSettings
 from reference.steppers import STEPPERS
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
-from reference.params import CaseError, EffectParamError
+from reference.params import EffectParamError
+from skelsph.schema import CaseError
 from reference.simulation import BodyAcceleration, Simulation, SimulationInfo
 from reference.smoothing_kernels import lattice_sum, make_kernel
 from reference.state import ParticleKind, ParticleState
@@ -177,6 +178,38 @@ def check_memory(case: Case, refuse: bool = True) -> int:
     return n
 
 
+def _add_solids(case: Case, fluid: np.ndarray, vel: np.ndarray, dx: float):
+    """(positions, velocities, kinds) with the container's wall layers and the obstacles' particles after
+    the fluid's; a fluid particle inside an obstacle is refused."""
+    dim = case.dim
+    kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
+    b = case["boundary"]
+    if b is not None and b["walls"]:
+        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
+        walls = wall_particles(b["container_lower"], b["container_upper"], b["walls"], layers, dx)
+        wall_vel = np.zeros((len(walls), dim))
+        for side, v in b["wall_velocity"].items():  # moving walls: the particles beyond that face
+            k = "xyz".index(side[0])
+            beyond = walls[:, k] > b["container_upper"][k] if side[1] == "+" else walls[:, k] < b["container_lower"][k]
+            wall_vel[beyond] = v
+        fluid = np.concatenate([fluid, walls])
+        vel = np.concatenate([vel, wall_vel])
+        kinds.append(np.full(len(walls), ParticleKind.WALL, dtype=np.int8))
+    n_fluid = int(np.count_nonzero(kinds[0] == ParticleKind.FLUID))
+    for n, ob in enumerate(case["obstacles"]):
+        inside = np.flatnonzero(np.all((fluid[:n_fluid] > ob["lower"]) & (fluid[:n_fluid] < ob["upper"]), axis=1))
+        if len(inside):
+            i = int(inside[0])
+            raise CaseError(case.file, f"obstacles[{n}]", f"{ob['lower']}..{ob['upper']}",
+                            f"{len(inside)} fluid particles start inside the obstacle {ob['name'] or n} (the first, "
+                            f"{i}, at {fluid[i].round(6).tolist()}): move the obstacle or the fluid blocks")
+        pts = obstacle_particles(ob["lower"], ob["upper"], dx)
+        fluid = np.concatenate([fluid, pts])
+        vel = np.concatenate([vel, np.zeros_like(pts)])
+        kinds.append(np.full(len(pts), ParticleKind.WALL, dtype=np.int8))
+    return fluid, vel, kinds
+
+
 def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0) -> ParticleState:
     dx = case["sph"]["spacing"]
     dim = case.dim
@@ -211,31 +244,7 @@ def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0)
         raise CaseError(case.file, "domain", f"{case['domain']['lower']}..{case['domain']['upper']}",
                         f"fluid particle {i} at {fluid[i].round(6).tolist()} starts outside the domain "
                         f"({len(outside)} particles outside)")
-    kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
-    b = case["boundary"]
-    if b is not None and b["walls"]:
-        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
-        walls = wall_particles(b["container_lower"], b["container_upper"], b["walls"], layers, dx)
-        wall_vel = np.zeros((len(walls), dim))
-        for side, v in b["wall_velocity"].items():  # moving walls: the particles beyond that face
-            k = "xyz".index(side[0])
-            beyond = walls[:, k] > b["container_upper"][k] if side[1] == "+" else walls[:, k] < b["container_lower"][k]
-            wall_vel[beyond] = v
-        fluid = np.concatenate([fluid, walls])
-        vel = np.concatenate([vel, wall_vel])
-        kinds.append(np.full(len(walls), ParticleKind.WALL, dtype=np.int8))
-    n_fluid = int(np.count_nonzero(kinds[0] == ParticleKind.FLUID))
-    for n, ob in enumerate(case["obstacles"]):
-        inside = np.flatnonzero(np.all((fluid[:n_fluid] > ob["lower"]) & (fluid[:n_fluid] < ob["upper"]), axis=1))
-        if len(inside):
-            i = int(inside[0])
-            raise CaseError(case.file, f"obstacles[{n}]", f"{ob['lower']}..{ob['upper']}",
-                            f"{len(inside)} fluid particles start inside the obstacle {ob['name'] or n} (the first, "
-                            f"{i}, at {fluid[i].round(6).tolist()}): move the obstacle or the fluid blocks")
-        pts = obstacle_particles(ob["lower"], ob["upper"], dx)
-        fluid = np.concatenate([fluid, pts])
-        vel = np.concatenate([vel, np.zeros_like(pts)])
-        kinds.append(np.full(len(pts), ParticleKind.WALL, dtype=np.int8))
+    fluid, vel, kinds = _add_solids(case, fluid, vel, dx)
     kind = np.concatenate(kinds)
     n_rest = len(fluid) - sum(len(s) for s in scalars)
     scalar = np.concatenate(scalars + [np.zeros(n_rest)])
@@ -278,6 +287,46 @@ def _check_published(case: Case, control) -> None:
                         f"the published method's pressure comes from an equation of state; name another method in {where}")
 
 
+def _make_effects(case: Case, info: SimulationInfo) -> list:
+    """The case's effects, in its order; an effect's refusal becomes a CaseError naming its key."""
+    effects = []
+    for e in case["effects"]:
+        try:
+            effects.append(EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info))
+        except EffectParamError as exc:
+            raise CaseError(case.file, f"effects.{e['type']}.{exc.key}", exc.value, exc.reason) from None
+        except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
+            reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None
+    return effects
+
+
+def _settings(case: Case, effects: list, density_kernel, eos) -> SPHSettings:
+    """The SPH settings: kernels, equation of state, the walls' boundary model (its body force from the
+    gravity effect) and the periodic axes."""
+    dim, support = case.dim, density_kernel.support_radius
+    gravity = next((e for e in effects if e.name == "gravity"), None)
+    boundary = None
+    if case["boundary"] is not None:
+        b = case["boundary"]
+        boundary = BOUNDARIES[b["type"]](body_acceleration=BodyAcceleration(gravity, dim), no_slip=b["no_slip"])
+    dom = case["domain"]
+    periodic = np.array(dom["periodic"], dtype=bool)
+    lengths = np.where(periodic, np.array(dom["upper"]) - np.array(dom["lower"]), 0.0)
+    return SPHSettings(
+        dim=dim,
+        support_radius=support,
+        density_kernel=density_kernel,
+        eos=eos,
+        boundary=boundary,
+        periodic_lengths=lengths if periodic.any() else None,
+        periodic_lower=np.array(dom["lower"]) if periodic.any() else None,
+        colour_kernel=make_kernel("poly6", support, dim),
+        density_form=case["sph"]["density"],
+        density_diffusion=case["sph"]["density_diffusion"],
+    )
+
+
 def build(case: Case, variant: str = "reference", fallback: bool = False, fit_cache=None) -> Simulation:
     """A ready-to-run Simulation of ``case`` with the named variant (``variants.VARIANTS``: reference,
     numba, numba_fastmath, numba_float32). ``fallback`` lets the reference run the effects a variant lacks.
@@ -307,40 +356,14 @@ def build(case: Case, variant: str = "reference", fallback: bool = False, fit_ca
     eos = eos_cls(rest_density=rho0, **eos_params)
     info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
                           density_kernel=sph["density_kernel"], fit_cache=fit_cache)
-    effects = []
-    for e in case["effects"]:
-        try:
-            effects.append(EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info))
-        except EffectParamError as exc:
-            raise CaseError(case.file, f"effects.{e['type']}.{exc.key}", exc.value, exc.reason) from None
-        except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
-            reason = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
-            raise CaseError(case.file, f"effects.{e['type']}", "<effect>", reason) from None
+    effects = _make_effects(case, info)
     lacking = impl.missing([e.name for e in effects])
     if lacking and not fallback:
         raise CaseError(case.file, f"effects.{lacking[0]}", lacking[0],
                         f"the {variant} variant has no implementation of {', '.join(lacking)}; "
                         "run with --fallback to let the reference run it (recorded in metrics.json)")
-    gravity = next((e for e in effects if e.name == "gravity"), None)
-    boundary = None
-    if case["boundary"] is not None:
-        b = case["boundary"]
-        boundary = BOUNDARIES[b["type"]](body_acceleration=BodyAcceleration(gravity, dim), no_slip=b["no_slip"])
+    settings = _settings(case, effects, density_kernel, eos)
     dom = case["domain"]
-    periodic = np.array(dom["periodic"], dtype=bool)
-    lengths = np.where(periodic, np.array(dom["upper"]) - np.array(dom["lower"]), 0.0)
-    settings = SPHSettings(
-        dim=dim,
-        support_radius=support,
-        density_kernel=density_kernel,
-        eos=eos,
-        boundary=boundary,
-        periodic_lengths=lengths if periodic.any() else None,
-        periodic_lower=np.array(dom["lower"]) if periodic.any() else None,
-        colour_kernel=make_kernel("poly6", support, dim),
-        density_form=sph["density"],
-        density_diffusion=sph["density_diffusion"],
-    )
     control = next((e for e in effects if e.name == "skeletal_control"), None)
     if control is not None:
         _check_published(case, control)

@@ -26,7 +26,8 @@ from reference.steppers.dfsph import PARAMETERS as PRESSURE_SOLVER_PARAMETERS
 from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.integrate import INTEGRATORS
-from reference.params import CaseError, Param, coerce, non_negative, positive, resolve_table
+from reference.params import Param, non_negative, positive
+from skelsph.schema import CaseError, coerce, resolve_table
 from reference.smoothing_kernels import KERNELS
 
 from skelsph.guard import GUARD_SCHEMA

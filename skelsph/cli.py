@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from skelsph.guard import SimulationError
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from variants import VARIANTS
 
 

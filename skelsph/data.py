@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 CASES_DIR = Path(__file__).parent / "cases"
 DATA_DIR = CASES_DIR / "data"

@@ -201,20 +201,10 @@ def gaussian_volumes(radii: np.ndarray, dim: int) -> np.ndarray:
     return (np.sqrt(np.pi) * radii) ** dim
 
 
-def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fit_radii: bool = True,
-            radius_bounds: tuple[float, float] = (0.5, 3.0), max_samples: int = 2500,
-            conserve_mass: bool = False) -> RBFFit:
-    """Fit the RBF density to ``target`` with centres at the skeletal particles (see module doc)."""
-    centres = np.asarray(centres, float)
+def initial_radii(target, centres: np.ndarray, spacing: float) -> np.ndarray:
+    """h0: the median nearest-centre distance (half the target's smallest extent for one centre), at
+    least 2 dx, the same for every centre (m)."""
     N = len(centres)
-    d = centres.shape[1]
-    volume = None
-    if conserve_mass:
-        from .voxels import voxelise
-
-        volume = float(voxelise(target, spacing).mask.sum()) * spacing**d  # V: the target's lattice cells x dx^d
-    timings = {}
-    t0 = time.perf_counter()
     if N > 1:
         from scipy.spatial import cKDTree
 
@@ -223,7 +213,68 @@ def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fi
     else:
         lo, hi = target.bounds()
         h0 = np.full(N, 0.5 * float(np.min(hi - lo)))
-    h0 = np.maximum(h0, 2 * spacing)
+    return np.maximum(h0, 2 * spacing)
+
+
+def joint_fit(x, y, centres, lam, w, h0, radius_bounds, volume=None) -> tuple[np.ndarray, np.ndarray]:
+    """The joint fit of weights and radii, z = (w, log h), by SLSQP from (w, h0), radii within
+    radius_bounds x h0 (and the mass equality where ``volume`` is given). Returns (the fitted radii, or
+    h0 where the joint fit does not lower the objective within the equality; the joint fit's weights)."""
+    N, d = centres.shape
+    lo_h, hi_h = radius_bounds[0] * h0, radius_bounds[1] * h0
+    d2 = squared_distances(x, centres)  # the samples and centres stay; only the radii move
+    last = {}  # SLSQP asks for J and dJ at the same z: H(h) is made once for both
+
+    def design(hh):
+        if last.get("h") is None or not np.array_equal(last["h"], hh):
+            last["h"], last["H"] = hh.copy(), gaussians(d2, hh)
+        return last["H"]
+
+    def J(z):
+        ww, hh = z[:N], np.exp(z[N:])
+        return objective(design(hh), y, lam, ww)
+
+    def dJ(z):
+        ww, hh = z[:N], np.exp(z[N:])
+        Hh = design(hh)
+        r = Hh @ ww - y
+        gw = 2 * Hh.T @ r + 2 * lam * ww
+        # d phi / d log h = phi * 2 d2 / h^2
+        gl = 2 * ((r[:, None] * Hh * 2 * d2 / hh[None, :] ** 2) * ww[None, :]).sum(axis=0)
+        return np.concatenate([gw, gl])
+
+    z0 = np.concatenate([w, np.log(h0)])
+    bounds = [(0.0, None)] * N + list(zip(np.log(lo_h), np.log(hi_h)))
+    cons = []
+    if volume is not None:  # sum_i w_i pi^(d/2) exp(d log h_i) = V
+        def g(z):
+            return gaussian_volumes(np.exp(z[N:]), d) @ z[:N] - volume
+
+        def dg(z):
+            a = gaussian_volumes(np.exp(z[N:]), d)
+            return np.concatenate([a, d * z[:N] * a])
+
+        cons = [{"type": "eq", "fun": g, "jac": dg}]
+    res = minimize(J, z0, jac=dJ, method="SLSQP", bounds=bounds, constraints=cons,
+                   options={"ftol": 1e-12, "maxiter": 500})
+    feasible = volume is None or abs(g(res.x)) <= 1e-6 * volume
+    return (np.exp(res.x[N:]) if res.fun < J(z0) and feasible else h0), res.x[:N]
+
+
+def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fit_radii: bool = True,
+            radius_bounds: tuple[float, float] = (0.5, 3.0), max_samples: int = 2500,
+            conserve_mass: bool = False) -> RBFFit:
+    """Fit the RBF density to ``target`` with centres at the skeletal particles (see module doc)."""
+    centres = np.asarray(centres, float)
+    N, d = centres.shape
+    volume = None
+    if conserve_mass:
+        from .voxels import voxelise
+
+        volume = float(voxelise(target, spacing).mask.sum()) * spacing**d  # V: the target's lattice cells x dx^d
+    timings = {}
+    t0 = time.perf_counter()
+    h0 = initial_radii(target, centres, spacing)
     x, y = sample_targets(target, spacing, band=2 * float(h0.max()), max_samples=max_samples)
     H = design_matrix(x, centres, h0)
     lam, iters = gcv_lambda(H, y)
@@ -236,48 +287,10 @@ def fit_rbf(target, centres: np.ndarray, rest_density: float, spacing: float, fi
     radii = h0
     if fit_radii:
         t2 = time.perf_counter()
-        lo_h, hi_h = radius_bounds[0] * h0, radius_bounds[1] * h0
-        d2 = squared_distances(x, centres)  # the samples and centres stay; only the radii move
-        last = {}  # SLSQP asks for J and dJ at the same z: H(h) is made once for both
-
-        def design(hh):
-            if last.get("h") is None or not np.array_equal(last["h"], hh):
-                last["h"], last["H"] = hh.copy(), gaussians(d2, hh)
-            return last["H"]
-
-        def J(z):
-            ww, hh = z[:N], np.exp(z[N:])
-            return objective(design(hh), y, lam, ww)
-
-        def dJ(z):
-            ww, hh = z[:N], np.exp(z[N:])
-            Hh = design(hh)
-            r = Hh @ ww - y
-            gw = 2 * Hh.T @ r + 2 * lam * ww
-            # d phi / d log h = phi * 2 d2 / h^2
-            gl = 2 * ((r[:, None] * Hh * 2 * d2 / hh[None, :] ** 2) * ww[None, :]).sum(axis=0)
-            return np.concatenate([gw, gl])
-
-        z0 = np.concatenate([w, np.log(h0)])
-        bounds = [(0.0, None)] * N + list(zip(np.log(lo_h), np.log(hi_h)))
-        cons = []
-        if volume is not None:  # sum_i w_i pi^(d/2) exp(d log h_i) = V
-            def g(z):
-                return gaussian_volumes(np.exp(z[N:]), d) @ z[:N] - volume
-
-            def dg(z):
-                a = gaussian_volumes(np.exp(z[N:]), d)
-                return np.concatenate([a, d * z[:N] * a])
-
-            cons = [{"type": "eq", "fun": g, "jac": dg}]
-        res = minimize(J, z0, jac=dJ, method="SLSQP", bounds=bounds, constraints=cons,
-                       options={"ftol": 1e-12, "maxiter": 500})
-        feasible = volume is None or abs(g(res.x)) <= 1e-6 * volume
-        if res.fun < J(z0) and feasible:
-            radii = np.exp(res.x[N:])
+        radii, w_joint = joint_fit(x, y, centres, lam, w, h0, radius_bounds, volume)
         H = design_matrix(x, centres, radii)
         mass = None if volume is None else (gaussian_volumes(radii, d), volume)
-        w = solve_slsqp(H, y, lam, res.x[:N], mass)  # the convex problem at the fitted radii
+        w = solve_slsqp(H, y, lam, w_joint, mass)  # the convex problem at the fitted radii
         timings["joint_slsqp"] = time.perf_counter() - t2
     agreement, t = cross_check(H, y, lam, w, mass)
     timings.update(t)

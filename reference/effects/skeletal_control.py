@@ -112,6 +112,24 @@ def check_method(p: dict) -> None:
             raise EffectParamError(key, p[key], f"{reason} (method = {method!r})")
 
 
+def _checked_keyframe_times(keyframes: list) -> list[float]:
+    """The keyframes' times (s), once each has a finite time and a target table, strictly increasing."""
+    if not keyframes:
+        raise EffectParamError("keyframes", [], "at least one keyframe is needed")
+    for n, k in enumerate(keyframes):
+        for key in ("time", "target"):
+            if key not in k:
+                raise EffectParamError(f"keyframes[{n}].{key}", "<missing>", "required key is missing")
+        if isinstance(k["time"], bool) or not isinstance(k["time"], (int, float)) or not np.isfinite(k["time"]):
+            raise EffectParamError(f"keyframes[{n}].time", k["time"], "expected a finite number (s)")
+        if not isinstance(k["target"], dict) or "type" not in k["target"]:
+            raise EffectParamError(f"keyframes[{n}].target", k["target"], "expected a table with a type")
+    times = [float(k["time"]) for k in keyframes]
+    if times != sorted(times) or len(set(times)) != len(times):
+        raise EffectParamError("keyframes.time", times, "keyframe times must be strictly increasing")
+    return times
+
+
 class SkeletalControl(Effect):
     name = "skeletal_control"
     parameters = {
@@ -166,48 +184,11 @@ class SkeletalControl(Effect):
         self.detail_preserving = p["mode"] == "detail_preserving"
         self.filter_radius = p["filter_factor"] * sim.support_radius
         spacing = p["voxel_spacing"] or sim.spacing
-        if not p["keyframes"]:
-            raise EffectParamError("keyframes", [], "at least one keyframe is needed")
-        for n, k in enumerate(p["keyframes"]):
-            for key in ("time", "target"):
-                if key not in k:
-                    raise EffectParamError(f"keyframes[{n}].{key}", "<missing>", "required key is missing")
-            if isinstance(k["time"], bool) or not isinstance(k["time"], (int, float)) or not np.isfinite(k["time"]):
-                raise EffectParamError(f"keyframes[{n}].time", k["time"], "expected a finite number (s)")
-            if not isinstance(k["target"], dict) or "type" not in k["target"]:
-                raise EffectParamError(f"keyframes[{n}].target", k["target"], "expected a table with a type")
-        times = [float(k["time"]) for k in p["keyframes"]]
-        if times != sorted(times) or len(set(times)) != len(times):
-            raise EffectParamError("keyframes.time", times, "keyframe times must be strictly increasing")
-        frames = p["keyframes"]
+        times = _checked_keyframe_times(p["keyframes"])
         self.skeletons = []
         self.fits_reused = 0  # keyframes whose skeleton and fit this process had made already (no set-up cost here)
-        for n, k in enumerate(frames):
-            try:
-                args = (spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
-                        p["contour_spacing"] or None, p["prune_length"], p["fit_radii"])
-                conserve = p["fit_mass"] == "conserved"
-                axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
-                volume = p["placement"] == "volume"
-                lattice = p["volume_spacing"] or p["max_arc_spacing"]
-                skeleton_key = json.dumps([k["target"], sim.dim, args, axis, conserve], sort_keys=True, default=str)
-                if volume and p["volume_count"] == "skeleton":  # as many samples as the skeleton has particles
-                    count = self._built(skeleton_key, lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve),
-                                        k["target"], sim.dim).particles.n
-                    lattice = json.dumps(["count", count])
-                key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
-                                 sort_keys=True, default=str)
-                self.fits_reused += key in self._fits
-                if volume:
-                    build = (lambda t: volume_sampling(t, spacing, sim.rest_density, spacing_for_count(t, count, spacing))) \
-                        if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, sim.rest_density, lattice))
-                else:
-                    build = lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve)  # noqa: E731
-                self.skeletons.append(self._built(key, build, k["target"], sim.dim))
-            except KeyError as exc:
-                raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
-            except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
-                raise EffectParamError(f"keyframes[{n}].target", k["target"], str(exc)) from None
+        for n, k in enumerate(p["keyframes"]):
+            self.skeletons.append(self._keyframe_skeleton(n, k, p, sim, spacing))
         radii = [s.fit.control_radii(p["kappa"]) for s in self.skeletons]
         weights = [s.fit.weights for s in self.skeletons]
         if p["paths"]:
@@ -221,6 +202,34 @@ class SkeletalControl(Effect):
         self.start_time, self.release_time = p["start_time"], p["release_time"]
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
         self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
+
+    def _keyframe_skeleton(self, n: int, k: dict, p: dict, sim, spacing: float):
+        """Keyframe n's skeleton and RBF fit (or its volume sampling), from the fit cache when it holds them."""
+        try:
+            args = (spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
+                    p["contour_spacing"] or None, p["prune_length"], p["fit_radii"])
+            conserve = p["fit_mass"] == "conserved"
+            axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
+            volume = p["placement"] == "volume"
+            lattice = p["volume_spacing"] or p["max_arc_spacing"]
+            skeleton_key = json.dumps([k["target"], sim.dim, args, axis, conserve], sort_keys=True, default=str)
+            if volume and p["volume_count"] == "skeleton":  # as many samples as the skeleton has particles
+                count = self._built(skeleton_key, lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve),
+                                    k["target"], sim.dim).particles.n
+                lattice = json.dumps(["count", count])
+            key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
+                             sort_keys=True, default=str)
+            self.fits_reused += key in self._fits
+            if volume:
+                build = (lambda t: volume_sampling(t, spacing, sim.rest_density, spacing_for_count(t, count, spacing))) \
+                    if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, sim.rest_density, lattice))
+            else:
+                build = lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve)  # noqa: E731
+            return self._built(key, build, k["target"], sim.dim)
+        except KeyError as exc:
+            raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
+        except (ValueError, TypeError, FileNotFoundError, OSError) as exc:
+            raise EffectParamError(f"keyframes[{n}].target", k["target"], str(exc)) from None
 
     def _built(self, key: str, build, spec: dict, dim: int):
         """The skeleton memoised under ``key`` (in the simulation's fit cache), built from ``spec`` if absent."""

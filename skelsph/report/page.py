@@ -366,73 +366,24 @@ def control_section(runs: list, out: Path) -> dict:
     return {"figures": figures, "agreement": rows}
 
 
+def _cheapest_rows(sweep_pts: list[dict]) -> list[dict]:
+    """Per (case, tier) of the sweeps: the cheapest configuration that passes every gate."""
+    from skelsph.studies.sweep import cheapest_passing
 
-def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
-                 sweeps: list[Path] | None = None, movies: bool = True, history: bool = False,
-                 budget: dict | None = None) -> Path:
-    """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json.
-    ``history``: link history.html (written beside the page by run_report when the build is recorded).
-    ``budget``: the time budget's verdict over the phases before the page (skelsph.studies.calibration)."""
-    from jinja2 import Environment, FileSystemLoader
-
-    from skelsph.report.figures import validation_figures
-    from skelsph.output import write_json
-    from skelsph.report.renders import control_renders, render_available
-    from skelsph.studies.sweep import cheapest_passing, pareto_figures
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = _load_runs(runs_dir)
-    results = [m for _, m, _ in runs]
-    t0 = time.perf_counter()
-    figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": [], "search": [], "root_cause": []}
-    captions = {"hydrostatic_pressure": "Hydrostatic pressure against the exact column of the case's equation of state "
-                                        "(within rho0 g H (g H / 2 c^2) of rho0 g (H - y)), 2D and 3D.",
-                "dam_break": "Dam-break surge front (raw and with the fitted time shift) and residual height against "
-                             "Martin & Moyce 1952, 2D and 3D.",
-                "channel_flows": "Poiseuille and Couette profiles: SPH and py-pde against the Morris 1997 series.",
-                "diffusion": "Diffusion of a Gaussian: particles and py-pde grid against the exact solution.",
-                "advection": "Advection: py-pde grids against particles, with mass and peak loss.",
-                "taylor_green": "Taylor-Green vortex: maximum speed and kinetic-energy decay against the exact rate.",
-                "control_shapes": "Control runs: final fluid against the last keyframe's target, and IoU over time "
-                                  "(dashed: the same case without control)."}
-    for f in validation_figures(runs_dir, out):
-        figs["validation" if f.stem != "control_shapes" else "control"].append((f, captions.get(f.stem, f.stem)))
-    control = control_section(runs, out)
-    figs["control"] += control["figures"]
-    from skelsph.report.method_figures import confirmation_rows, landscape_figures, root_cause_figure, search_rows
-    from skelsph.studies.search import ROWS
-    from skelsph.studies.search import load as load_search
-
-    saved_search = load_search()
-    searched = saved_search["searches"]
-    figs["search"] = landscape_figures(searched, out)
-    figs["root_cause"] = root_cause_figure(runs_dir, out, ROWS)
-    renders_ok = render_available()
-    videos = []
-    for path, caption in control_renders(runs_dir, out, movies=movies):
-        (videos if path.suffix == ".mp4" else figs["renders"]).append((path, caption))
-    sweep_pts = load_sweeps(sweeps or [])
     cheapest = []
-    if sweep_pts:
-        for f in pareto_figures(sweep_pts, out):
-            figs["sweeps"].append((f, f"{f.stem[len('pareto_'):]}: worst metric / tolerance against wall time; "
-                                      "red: non-dominated configurations."))
-        for (case, t), best in sorted(cheapest_passing(sweep_pts).items()):
-            cheapest.append({"case": case, "tier": t, "variant": best["variant"] if best else "none passes",
-                             "options": json.dumps(best["overrides"]) if best else "",
-                             "wall_seconds": best["wall_seconds"] if best else None,
-                             "worst_ratio": best.get("worst_ratio") if best else None,
-                             "commit": (best or {}).get("commit", "")[:12],
-                             "points": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t),
-                             "passing": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t and p.get("passed"))})
-    if perf and perf.get("rows"):
-        figs["performance"].append((scaling_figure(perf, out), "Throughput (fluid-particle-steps per second) "
-                                    "against fluid particle count, dam break; same run, same machine."))
-    prov = provenance(tier, results)
-    summary = summarise(results, prov, perf)
-    flags = regressions(summary, previous)
+    for (case, t), best in sorted(cheapest_passing(sweep_pts).items()) if sweep_pts else []:
+        cheapest.append({"case": case, "tier": t, "variant": best["variant"] if best else "none passes",
+                         "options": json.dumps(best["overrides"]) if best else "",
+                         "wall_seconds": best["wall_seconds"] if best else None,
+                         "worst_ratio": best.get("worst_ratio") if best else None,
+                         "commit": (best or {}).get("commit", "")[:12],
+                         "points": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t),
+                         "passing": sum(1 for p in sweep_pts if p["case"] == case and p["tier"] == t and p.get("passed"))})
+    return cheapest
 
+
+def _case_groups(runs: list, out: Path) -> dict:
+    """The page's case tables by group: each case's metric rows (value, gate, margin, verdict) and links."""
     groups = {"canonical": [], "control": [], "eulerian": [], "stability": []}
     for d, m, c in runs:
         g = c.get("case", {}).get("group", "canonical")
@@ -452,12 +403,91 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
             "rerun_skipped": m.get("reference_rerun"),
             "by_reference": [e for e, impl in (m.get("implementations") or {}).items() if "reference" in impl]
             if m["variant"] != "reference" else []})
-    control_cost = [{"case": m["case"], "variant": m["variant"], "n_fluid": m["n_fluid"],
-                         "gate": (m["metrics"].get("control_share") or {}).get("tolerance"),
-                         "share": ((m.get("profile") or {}).get("effect_share") or {}).get("skeletal_control"),
-                         "setup": (m.get("setup_seconds") or {}).get("build"), "stepping": m["wall_seconds"],
-                         "reused": ((m.get("effects_info") or {}).get("skeletal_control") or {}).get("fits_reused")}
-                        for _, m, _ in runs if "skeletal_control" in (m.get("implementations") or {})]
+    return groups
+
+
+def _control_cost_rows(runs: list) -> list[dict]:
+    """The control runs' cost: the control's share of a step, its set-up and stepping seconds."""
+    return [{"case": m["case"], "variant": m["variant"], "n_fluid": m["n_fluid"],
+             "gate": (m["metrics"].get("control_share") or {}).get("tolerance"),
+             "share": ((m.get("profile") or {}).get("effect_share") or {}).get("skeletal_control"),
+             "setup": (m.get("setup_seconds") or {}).get("build"), "stepping": m["wall_seconds"],
+             "reused": ((m.get("effects_info") or {}).get("skeletal_control") or {}).get("fits_reused")}
+            for _, m, _ in runs if "skeletal_control" in (m.get("implementations") or {})]
+
+
+FIGURE_CAPTIONS = {
+    "hydrostatic_pressure": "Hydrostatic pressure against the exact column of the case's equation of state "
+                            "(within rho0 g H (g H / 2 c^2) of rho0 g (H - y)), 2D and 3D.",
+    "dam_break": "Dam-break surge front (raw and with the fitted time shift) and residual height against "
+                 "Martin & Moyce 1952, 2D and 3D.",
+    "channel_flows": "Poiseuille and Couette profiles: SPH and py-pde against the Morris 1997 series.",
+    "diffusion": "Diffusion of a Gaussian: particles and py-pde grid against the exact solution.",
+    "advection": "Advection: py-pde grids against particles, with mass and peak loss.",
+    "taylor_green": "Taylor-Green vortex: maximum speed and kinetic-energy decay against the exact rate.",
+    "control_shapes": "Control runs: final fluid against the last keyframe's target, and IoU over time "
+                      "(dashed: the same case without control)."}
+
+
+def _figures(runs_dir: Path, out: Path, runs: list, perf: dict | None, sweep_pts: list, movies: bool):
+    """Every figure the saved runs allow, by page section, with its caption; the control renders' movies;
+    the control section (its figures and the fits' solver agreement); the saved control search."""
+    from skelsph.report.figures import validation_figures
+    from skelsph.report.method_figures import landscape_figures, root_cause_figure
+    from skelsph.report.renders import control_renders
+    from skelsph.studies.search import ROWS
+    from skelsph.studies.search import load as load_search
+    from skelsph.studies.sweep import pareto_figures
+
+    figs = {"validation": [], "control": [], "renders": [], "sweeps": [], "performance": [], "search": [], "root_cause": []}
+    for f in validation_figures(runs_dir, out):
+        figs["validation" if f.stem != "control_shapes" else "control"].append((f, FIGURE_CAPTIONS.get(f.stem, f.stem)))
+    control = control_section(runs, out)
+    figs["control"] += control["figures"]
+    saved_search = load_search()
+    searched = saved_search["searches"]
+    figs["search"] = landscape_figures(searched, out)
+    figs["root_cause"] = root_cause_figure(runs_dir, out, ROWS)
+    videos = []
+    for path, caption in control_renders(runs_dir, out, movies=movies):
+        (videos if path.suffix == ".mp4" else figs["renders"]).append((path, caption))
+    for f in pareto_figures(sweep_pts, out) if sweep_pts else []:
+        figs["sweeps"].append((f, f"{f.stem[len('pareto_'):]}: worst metric / tolerance against wall time; "
+                                  "red: non-dominated configurations."))
+    if perf and perf.get("rows"):
+        figs["performance"].append((scaling_figure(perf, out), "Throughput (fluid-particle-steps per second) "
+                                    "against fluid particle count, dam break; same run, same machine."))
+    return figs, videos, control, saved_search
+
+
+def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = None, perf: dict | None = None,
+                 sweeps: list[Path] | None = None, movies: bool = True, history: bool = False,
+                 budget: dict | None = None) -> Path:
+    """Draw every figure the saved runs allow and write index.html, how_it_works.html, summary.json.
+    ``history``: link history.html (written beside the page by run_report when the build is recorded).
+    ``budget``: the time budget's verdict over the phases before the page (skelsph.studies.calibration)."""
+    from jinja2 import Environment, FileSystemLoader
+
+    from skelsph.output import write_json
+    from skelsph.report.method_figures import confirmation_rows, search_rows
+    from skelsph.report.renders import render_available
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = _load_runs(runs_dir)
+    results = [m for _, m, _ in runs]
+    t0 = time.perf_counter()
+    sweep_pts = load_sweeps(sweeps or [])
+    figs, videos, control, saved_search = _figures(runs_dir, out, runs, perf, sweep_pts, movies)
+    searched = saved_search["searches"]
+    renders_ok = render_available()
+    cheapest = _cheapest_rows(sweep_pts)
+    prov = provenance(tier, results)
+    summary = summarise(results, prov, perf)
+    flags = regressions(summary, previous)
+
+    groups = _case_groups(runs, out)
+    control_cost = _control_cost_rows(runs)
     env = Environment(loader=FileSystemLoader(Path(__file__).parent / "templates"), autoescape=True)  # every value escaped; the templates hold the markup
     env.filters["fmt"] = _fmt
     ctx = {"prov": prov, "groups": groups, "figs": {k: [(_rel(p, out), c) for p, c in v] for k, v in figs.items()},
@@ -484,6 +514,39 @@ def build_report(runs_dir: Path, out: Path, tier: str, previous: dict | None = N
     return out / "index.html"
 
 
+def _run_suite(tier: str, runs_dir: Path, cases: list[str] | None, jobs: int | None, sweeps: list[Path],
+               phase, t0: float) -> None:
+    """Run ``cases`` (default: every report case) into runs_dir, and for the whole suite the fault table
+    and the paper's claims; ``phase(name, since)`` times each part."""
+    from skelsph import skeleton_cache
+
+    if not os.environ.get(skeleton_cache.ENV):  # the keyframe fits are made once in this build and
+        cache = runs_dir / "skeleton_cache"  # shared by its runs (skelsph/skeleton_cache.py)
+        shutil.rmtree(cache, ignore_errors=True)
+        skeleton_cache.share_in(cache)
+    run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
+    t = phase("cases", t0)
+    if not cases:  # the whole suite: the fault-injection table too (coarse runs, about a minute)
+        from skelsph.studies.claims import run_claims
+        from skelsph.studies.faults import run_faults
+
+        print("report: injecting faults (skelsph faults)", file=sys.stderr)
+        run_faults(runs_dir / "faults", jobs=jobs)
+        t = phase("faults", t)
+        print("report: the paper's claims (skelsph/studies/claims.py)", file=sys.stderr)
+        run_claims(tier, runs_dir / "claims", jobs=jobs)
+        phase("claims", t)
+
+
+def _record(summary: dict, history: Path, out: Path, tier: str) -> None:
+    """Add this build to the history folder's history.jsonl and write history.html beside the page."""
+    from skelsph.studies import history as hist
+
+    hist.record(hist.entry_from_summary(summary), history)
+    page_file = hist.history_page(history, out, draw=(hist.machine()["id"], tier))  # this build's figures only
+    print(f"report: recorded in {Path(history) / hist.HISTORY_FILE}; {page_file}", file=sys.stderr)
+
+
 def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int | None = None,
                from_results: Path | None = None, compare: Path | None = None, sweeps: list[Path] | None = None,
                perf: bool = True, movies: bool = True, history: Path | None = None) -> int:
@@ -496,7 +559,6 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     out.mkdir(parents=True, exist_ok=True)
     if previous is not None and previous_file.resolve() != (out / "previous_summary.json").resolve():
         shutil.copy(previous_file, out / "previous_summary.json")
-    from skelsph import skeleton_cache
     from skelsph.studies import calibration as calib
 
     calibration = calib.measure()  # the unit the budget is held in (skelsph/studies/calibration.py)
@@ -514,24 +576,9 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
         measured = (previous or {}).get("performance") if previous else None
     else:
         runs_dir = out / "runs"
-        if not os.environ.get(skeleton_cache.ENV):  # the keyframe fits are made once in this build and
-            cache = runs_dir / "skeleton_cache"  # shared by its runs (skelsph/skeleton_cache.py)
-            shutil.rmtree(cache, ignore_errors=True)
-            skeleton_cache.share_in(cache)
         sweeps = sweeps if sweeps is not None else default_sweeps()
-        run_cases(cases or report_cases(), tier, runs_dir, jobs, load_sweeps(sweeps))
-        t = phase("cases", t0)
+        _run_suite(tier, runs_dir, cases, jobs, sweeps, phase, t0)
         measured = None
-        if not cases:  # the whole suite: the fault-injection table too (coarse runs, about a minute)
-            from skelsph.studies.claims import run_claims
-            from skelsph.studies.faults import run_faults
-
-            print("report: injecting faults (skelsph faults)", file=sys.stderr)
-            run_faults(runs_dir / "faults", jobs=jobs)
-            t = phase("faults", t)
-            print("report: the paper's claims (skelsph/studies/claims.py)", file=sys.stderr)
-            run_claims(tier, runs_dir / "claims", jobs=jobs)
-            t = phase("claims", t)
     t = time.perf_counter()
     if perf and not from_results:
         print("report: measuring throughput (reference and numba, dam break 2D and 3D)", file=sys.stderr)
@@ -553,11 +600,7 @@ def run_report(tier: str, out: Path, cases: list[str] | None = None, jobs: int |
     write_json(out / "summary.json", summary)
     print("report: " + ", ".join(f"{k} {v:.0f} s" for k, v in phases.items()), file=sys.stderr)
     if history is not None:
-        from skelsph.studies import history as hist
-
-        hist.record(hist.entry_from_summary(summary), history)
-        page_file = hist.history_page(history, out, draw=(hist.machine()["id"], tier))  # this build's figures only
-        print(f"report: recorded in {Path(history) / hist.HISTORY_FILE}; {page_file}", file=sys.stderr)
+        _record(summary, history, out, tier)
     failed = [c for c, r in summary["cases"].items() if not r["passed"]]
     print(f"report: {len(summary['cases'])} cases, {len(failed)} failed{': ' + ', '.join(failed) if failed else ''}; "
           f"{page} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)

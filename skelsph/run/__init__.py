@@ -27,7 +27,7 @@ from pathlib import Path
 
 import tomli_w
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from skelsph.build import build
 from skelsph.case import Case, load_case
 from skelsph.guard import RunGuard, SimulationError

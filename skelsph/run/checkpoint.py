@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 from skelsph.output import atomic_write_bytes
 

@@ -221,50 +221,58 @@ def _beats(a: float | None, b: float | None, spread: float) -> bool:
     return a is not None and b is not None and a - b > spread
 
 
-def claims_table(runs_dir: Path, claims_dir: Path, search_dir: Path | None = None) -> list[dict]:
-    """The rows of the claims table (module doc), from the saved runs; a claim whose runs are missing is
-    left out."""
-    rows = []
-    sbs = side_by_side(runs_dir, claims_dir, search_dir)
+def _claim_cost(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """Control costs little (the paper's method): its row, or None without its runs."""
     published = [r["published"] for r in sbs if r["published"]]
-    # 1. control costs little (the paper's method)
     if published:
         shares = {b["case"]: b["control_share"] for b in published}
         worst = max(s for s in shares.values() if s is not None)
         verdict = "holds" if worst <= 0.2 else "partly" if worst <= 0.5 else "does not hold"
-        rows.append({"claim": "control costs little (§1, §6)",
-                     "measured": "control share of the step (numba, published rows): " + ", ".join(
-                         f"{b['case']} {_fmt(b['control_share'], '.2f')} ({b['n_fluid']} particles)" for b in published)
-                     + "; skeleton + fit set-up: " + ", ".join(f"{b['case']} {_fmt(b['setup_seconds'], '.2f')} s"
-                                                               for b in published),
-                     "verdict": verdict, "rule": "every share <= 0.2 holds, <= 0.5 partly"})
-    # 2. fewer resources than volume sampling, at matched counts
+        return {"claim": "control costs little (§1, §6)",
+                "measured": "control share of the step (numba, published rows): " + ", ".join(
+                    f"{b['case']} {_fmt(b['control_share'], '.2f')} ({b['n_fluid']} particles)" for b in published)
+                + "; skeleton + fit set-up: " + ", ".join(f"{b['case']} {_fmt(b['setup_seconds'], '.2f')} s"
+                                                          for b in published),
+                "verdict": verdict, "rule": "every share <= 0.2 holds, <= 0.5 partly"}
+    return None
+
+
+def _claim_resources(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """Fewer resources than volume sampling, at matched counts: its row, or None without its runs."""
     pairs = [(r, r["published"], r["volume_sampling"]) for r in sbs if r["published"] and r["volume_sampling"]]
     if pairs:
         better = [_beats(b["iou"], v["iou"], _width(r, "published", "volume_sampling")) for r, b, v in pairs]
         verdict = "holds" if all(better) else "partly" if any(better) else "does not hold"
-        rows.append({"claim": "skeletal particles need fewer resources than control particles sampled through "
-                              "the volume (§1, §2)",
-                     "measured": "; ".join(
-                         f"{b['case']}: IoU {_fmt(b['iou'])} published vs {_fmt(v['iou'])} volume at "
-                         f"{b['control_particles']} vs {v['control_particles']} control particles (spread "
-                         f"{_fmt(_width(r, 'published', 'volume_sampling'))}), share {_fmt(b['control_share'], '.2f')} vs "
-                         f"{_fmt(v['control_share'], '.2f')}" for r, b, v in pairs),
-                     "verdict": verdict, "rule": "at the same count, the published IoU above the baseline's by more "
-                                                 "than the repeats' spread in every case holds, in some partly"})
-    # 3. contours give the liquid a plausible surface
+        return {"claim": "skeletal particles need fewer resources than control particles sampled through "
+                         "the volume (§1, §2)",
+                "measured": "; ".join(
+                    f"{b['case']}: IoU {_fmt(b['iou'])} published vs {_fmt(v['iou'])} volume at "
+                    f"{b['control_particles']} vs {v['control_particles']} control particles (spread "
+                    f"{_fmt(_width(r, 'published', 'volume_sampling'))}), share {_fmt(b['control_share'], '.2f')} vs "
+                    f"{_fmt(v['control_share'], '.2f')}" for r, b, v in pairs),
+                "verdict": verdict, "rule": "at the same count, the published IoU above the baseline's by more "
+                                            "than the repeats' spread in every case holds, in some partly"}
+    return None
+
+
+def _claim_contours(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """Contours give the liquid a plausible surface: its row, or None without its runs."""
     with_c = _metrics(runs_dir / "hand_liquid_3d_paper")
     without = _metrics(claims_dir / "no_contours-hand_liquid_3d_paper")
     if with_c and without:
         a, b = figures(with_c), figures(without)
         sa, sb = a["surface_chamfer_over_dx"], b["surface_chamfer_over_dx"]
         verdict = "holds" if sa <= 0.9 * sb else "partly" if sa < sb else "does not hold"
-        rows.append({"claim": "contour particles give the liquid a plausible surface (§4)",
-                     "measured": f"hand_liquid_3d_paper surface Chamfer / dx {_fmt(sa)} with contours "
-                                 f"({a['control_particles']} skeletal particles) vs {_fmt(sb)} without "
-                                 f"({b['control_particles']}); IoU {_fmt(a['iou'])} vs {_fmt(b['iou'])}",
-                     "verdict": verdict, "rule": "at least 10 % lower with contours holds, lower at all partly"})
-    # 4. the number of skeletal particles trades resolution for cost
+        return {"claim": "contour particles give the liquid a plausible surface (§4)",
+                "measured": f"hand_liquid_3d_paper surface Chamfer / dx {_fmt(sa)} with contours "
+                            f"({a['control_particles']} skeletal particles) vs {_fmt(sb)} without "
+                            f"({b['control_particles']}); IoU {_fmt(a['iou'])} vs {_fmt(b['iou'])}",
+                "verdict": verdict, "rule": "at least 10 % lower with contours holds, lower at all partly"}
+    return None
+
+
+def _claim_count(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """The number of skeletal particles trades resolution for cost: its row, or None without its runs."""
     counts = []
     for L in COUNT_SPACINGS:
         m = _metrics(claims_dir / f"count_{L:g}-sphere_keyframe_2d_paper")
@@ -276,57 +284,86 @@ def claims_table(runs_dir: Path, claims_dir: Path, search_dir: Path | None = Non
         iou_up = all(b[1] >= a[1] for a, b in zip(counts, counts[1:]))
         cost_up = all(b[2] >= a[2] for a, b in zip(counts, counts[1:]))
         verdict = "holds" if iou_up and cost_up else "partly" if iou_up or cost_up else "does not hold"
-        rows.append({"claim": "the number of skeletal particles trades resolution for cost (§5)",
-                     "measured": "sphere_keyframe_2d_paper: " + "; ".join(
-                         f"L = {L:g} m: {n} particles, IoU {_fmt(i)}, control {_fmt(t, '.2f')} s" for n, i, t, L in counts),
-                     "verdict": verdict, "rule": "IoU and control time both rising with the count holds"})
-    # 5. the published method forms the shapes
+        return {"claim": "the number of skeletal particles trades resolution for cost (§5)",
+                "measured": "sphere_keyframe_2d_paper: " + "; ".join(
+                    f"L = {L:g} m: {n} particles, IoU {_fmt(i)}, control {_fmt(t, '.2f')} s" for n, i, t, L in counts),
+                "verdict": verdict, "rule": "IoU and control time both rising with the count holds"}
+    return None
+
+
+def _claim_published_forms(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """The published method forms the shapes: its row, or None without its runs."""
     judged = [(r, r["published"]) for r in sbs if r["published"] and r["gate"]]
     if judged:
         lowest = {r["case"]: min(p["iou"], *(r["spread"].get("published") or [p["iou"]])) for r, p in judged}
         reach = [lowest[r["case"]] >= r["gate"] for r, _ in judged]
         verdict = "holds" if all(reach) else "partly" if any(reach) else "does not hold"
-        rows.append({"claim": "the published method (Müller SPH, fitted weights, its forces, at its best member) "
-                              "forms the shapes",
-                     "measured": "; ".join(f"{r['case']}: IoU {_fmt(p['iou'])} (lowest repeat {_fmt(lowest[r['case']])}, "
-                                           f"gate {_fmt(r['gate'], '.2f')}, margin {_fmt(lowest[r['case']] - r['gate'], '+.3f')})"
-                                           for r, p in judged),
-                     "verdict": verdict, "rule": "every published row's lowest repeat at its case's IoU gate holds"})
-    # 6. the fit's weights help the control
+        return {"claim": "the published method (Müller SPH, fitted weights, its forces, at its best member) "
+                         "forms the shapes",
+                "measured": "; ".join(f"{r['case']}: IoU {_fmt(p['iou'])} (lowest repeat {_fmt(lowest[r['case']])}, "
+                                      f"gate {_fmt(r['gate'], '.2f')}, margin {_fmt(lowest[r['case']] - r['gate'], '+.3f')})"
+                                      for r, p in judged),
+                "verdict": verdict, "rule": "every published row's lowest repeat at its case's IoU gate holds"}
+    return None
+
+
+def _claim_fitted_weights(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """The fit's weights help the control: its row, or None without its runs."""
     fw = [(r, figures(u), r["published"]) for r in sbs
           if r["published"] and (u := _metrics(claims_dir / f"uniform-{ROWS[r['case']][1]}"))]
     if fw:
         better = [_beats(f["iou"], u["iou"], _width(r, "published")) for r, u, f in fw]
         verdict = "holds" if all(better) else "partly" if any(better) else "does not hold"
-        rows.append({"claim": "assigning the fit's weights to the skeletal particles (§4.1) helps the control",
-                     "measured": "; ".join(f"{r['case']}: IoU {_fmt(f['iou'])} fitted vs {_fmt(u['iou'])} uniform "
-                                           f"(spread {_fmt(_width(r, 'published'))})" for r, u, f in fw),
-                     "verdict": verdict, "rule": "fitted IoU above uniform by more than the spread in every case holds"})
-    # 7. the skeleton and its fit carry the shapes (the suite's skeletal method)
+        return {"claim": "assigning the fit's weights to the skeletal particles (§4.1) helps the control",
+                "measured": "; ".join(f"{r['case']}: IoU {_fmt(f['iou'])} fitted vs {_fmt(u['iou'])} uniform "
+                                      f"(spread {_fmt(_width(r, 'published'))})" for r, u, f in fw),
+                "verdict": verdict, "rule": "fitted IoU above uniform by more than the spread in every case holds"}
+    return None
+
+
+def _claim_skeletal_carries(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """The skeleton and its fit carry the shapes (the suite's skeletal method): its row, or None without
+    its runs."""
     skel = [r["skeletal"] for r in sbs if r["skeletal"]]
     if skel:
         ok = [not f["failed"] for f in skel]
         verdict = "holds" if all(ok) else "partly" if any(ok) else "does not hold"
-        rows.append({"claim": "the skeleton and its fit alone carry the shapes (the suite's skeletal method: the RBF "
-                              "shape force, no target geometry while stepping)",
-                     "measured": "; ".join(f"{f['case']}: IoU {_fmt(f['iou'])}, worst part {_fmt(f['part_iou_min'])}"
-                                           + (f", fails {', '.join(f['failed'])}" if f["failed"] else ", every gate met")
-                                           for f in skel),
-                     "verdict": verdict, "rule": "every skeletal row passing every gate holds, some partly"})
-    # 8. Müller's mean-pressure force
+        return {"claim": "the skeleton and its fit alone carry the shapes (the suite's skeletal method: the RBF "
+                         "shape force, no target geometry while stepping)",
+                "measured": "; ".join(f"{f['case']}: IoU {_fmt(f['iou'])}, worst part {_fmt(f['part_iou_min'])}"
+                                      + (f", fails {', '.join(f['failed'])}" if f["failed"] else ", every gate met")
+                                      for f in skel),
+                "verdict": verdict, "rule": "every skeletal row passing every gate holds, some partly"}
+    return None
+
+
+def _claim_mean_pressure(runs_dir: Path, claims_dir: Path, sbs: list[dict]) -> dict | None:
+    """Müller's mean-pressure force: its row, or None without its runs."""
     sym, mean = _metrics(runs_dir / "hydrostatic_column_2d"), _metrics(claims_dir / "mean_pressure-hydrostatic_column_2d")
     if sym and mean:
         tol = (mean["metrics"].get("bottom_pressure_error") or {}).get("tolerance") or {}
         e_mean, e_sym = _one(mean, "bottom_pressure_error"), _one(sym, "bottom_pressure_error")
         ok = e_mean is not None and tol.get("max") is not None and e_mean <= tol["max"]
-        rows.append({"claim": "Müller's mean-pressure force (p_i + p_j) / (2 rho_i rho_j) (the paper's SPH) gives the "
-                              "pressure gradient",
-                     "measured": f"hydrostatic_column_2d bottom pressure error {_fmt(e_mean, '.3g')} with it against "
-                                 f"{_fmt(e_sym, '.3g')} with Monaghan's symmetric form (gate {_fmt(tol.get('max'), '.3g')}); "
-                                 f"pressure L1 {_fmt(_one(mean, 'pressure_l1'), '.3g')} against "
-                                 f"{_fmt(_one(sym, 'pressure_l1'), '.3g')}. The column keeps its Wendland C2 kernel, not "
-                                 "the paper's spiky one; about 0.04 of the ratio p / exact comes from Adami's wall term, "
-                                 "written for the full-gradient form",
-                     "verdict": "holds" if ok else "does not hold",
-                     "rule": "the column's bottom pressure within the case's gate holds"})
-    return rows
+        return {"claim": "Müller's mean-pressure force (p_i + p_j) / (2 rho_i rho_j) (the paper's SPH) gives the "
+                         "pressure gradient",
+                "measured": f"hydrostatic_column_2d bottom pressure error {_fmt(e_mean, '.3g')} with it against "
+                            f"{_fmt(e_sym, '.3g')} with Monaghan's symmetric form (gate {_fmt(tol.get('max'), '.3g')}); "
+                            f"pressure L1 {_fmt(_one(mean, 'pressure_l1'), '.3g')} against "
+                            f"{_fmt(_one(sym, 'pressure_l1'), '.3g')}. The column keeps its Wendland C2 kernel, not "
+                            "the paper's spiky one; about 0.04 of the ratio p / exact comes from Adami's wall term, "
+                            "written for the full-gradient form",
+                "verdict": "holds" if ok else "does not hold",
+                "rule": "the column's bottom pressure within the case's gate holds"}
+    return None
+
+
+CLAIMS = (_claim_cost, _claim_resources, _claim_contours, _claim_count, _claim_published_forms,  # the table's rows,
+          _claim_fitted_weights, _claim_skeletal_carries, _claim_mean_pressure)  # in its order
+
+
+def claims_table(runs_dir: Path, claims_dir: Path, search_dir: Path | None = None) -> list[dict]:
+    """The rows of the claims table (module doc), from the saved runs; a claim whose runs are missing is
+    left out."""
+    sbs = side_by_side(runs_dir, claims_dir, search_dir)
+    rows = (claim(runs_dir, claims_dir, sbs) for claim in CLAIMS)
+    return [row for row in rows if row is not None]

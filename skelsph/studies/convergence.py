@@ -20,7 +20,7 @@ import math
 import sys
 from pathlib import Path
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 from .executor import run_calls, worker_count
 

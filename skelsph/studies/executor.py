@@ -13,7 +13,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, w
 from contextlib import contextmanager
 from typing import Any, Callable
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 
 @contextmanager

@@ -233,6 +233,8 @@ def history_page(history_dir: Path, out: Path | None = None, draw: tuple[str, st
     (machine id, tier): only that group's figures are drawn (a report draws its own machine's and tier's;
     the other groups keep their tables, and ``skelsph history`` draws them all). A figure costs about a
     second, one per case and group (docs/notes/constants.md)."""
+    from html import escape
+
     from skelsph.plotting import pyplot
 
     history_dir = Path(history_dir)
@@ -250,86 +252,107 @@ def history_page(history_dir: Path, out: Path | None = None, draw: tuple[str, st
             f"<p>{len(entries)} records in {HISTORY_FILE}. Records from different machines or tiers are never "
             f"compared. Changes flagged: a verdict that flips, a metric that moves by more than {100 * METRIC_CHANGE:.0f} %, "
             f"a run slower by more than {100 * TIME_CHANGE:.0f} % (these machines are shared and noisy).</p>"]
-    from html import escape
-
     for (mid, tier), es in groups.items():
-        m = es[-1]["machine"]
-        html.append(f"<h2>{escape(m['cpu'])}, {m['cpu_count']} cores, {escape(m['system'])} (machine {mid}), "
-                    f"tier {escape(tier)}</h2>")
-        cases = sorted({c for e in es for c in e["cases"]})
-        html.append("<table><tr><th>commit</th><th>date</th>" + "".join(f"<th>{escape(c)}</th>" for c in cases) + "</tr>")
-        for e in reversed(es):
-            row = [f"<td>{escape(e['commit'][:12])}{' (modified)' if e.get('dirty') else ''} {escape(str(e.get('version', '')))}</td><td>{escape(str(e.get('commit_date') or e['recorded'])[:19])}</td>"]
-            for c in cases:
-                r = e["cases"].get(c)
-                if r is None:
-                    row.append("<td>-</td>")
-                    continue
-                verdict = "pass" if r["passed"] else "FAIL"
-                wm = _worst_margin(r)
-                wall = f"{r['wall_seconds']:.0f} s" if _finite(r.get("wall_seconds")) else ""
-                row.append(f"<td class='{verdict}'>{verdict}{'' if wm is None else f' {100 * wm:+.0f} %'} {wall}</td>")
-            if e.get("error"):
-                row.append(f"<td>{escape(e['error'])}</td>")
-            html.append("<tr>" + "".join(row) + "</tr>")
-        html.append("</table><h3>Changes from one commit to the next</h3><ul>")
-        for prev, cur in zip(es, es[1:]):
-            for ch in changes(prev, cur):
-                html.append(f"<li>{escape(cur['commit'][:12])}: {escape(ch['case'])} {escape(ch['what'])}: {escape(ch['change'])}</li>")
-        html.append("</ul>")
+        html += _group_table(mid, tier, es)
         if draw is not None and (mid, tier) != tuple(draw):
             html.append("<p>Figures for this machine and tier are drawn by <code>skelsph history</code>.</p>")
             continue
-        x = list(range(len(es)))
-        labels = [e["commit"][:7] + ("*" if e.get("dirty") else "") for e in es]
-
-        def panel(ax, title, ys, limit, bounds=()):
-            ys = [y if _finite(y) else float("nan") for y in ys]
-            ax.plot(x, ys, "o-", ms=3)
-            for k, hit in enumerate(_flagged(ys, limit)):
-                if hit:
-                    ax.plot(x[k], ys[k], "o", ms=9, mfc="none", mec="red", mew=1.5)
-            for bound in bounds:
-                ax.axhline(bound, color="r", ls="--", lw=0.8)
-            ax.set_title(title, fontsize=8)
-            ax.set_xticks(x, labels, rotation=60, fontsize=6)
-            ax.tick_params(axis="y", labelsize=7)
-
+        cases = sorted({c for e in es for c in e["cases"]})
         for c in cases:
-            rows = [(e["cases"].get(c) or {}) for e in es]
-            metrics = sorted({k for r in rows for k in r.get("metrics", {})})
-            panels = metrics + ["wall_seconds", "particle_steps_per_second"]
-            ncol = min(len(panels), 6)
-            nrow = -(-len(panels) // ncol)
-            fig, axes = plt.subplots(nrow, ncol, figsize=(2.9 * ncol, 2.5 * nrow), squeeze=False)
-            for ax in axes.ravel()[len(panels):]:
-                ax.set_visible(False)
-            for ax, k in zip(axes.ravel(), panels):
-                if k in ("wall_seconds", "particle_steps_per_second"):
-                    panel(ax, k, [r.get(k) for r in rows], TIME_CHANGE)
-                    continue
-                tol = next((r["metrics"][k].get("tolerance") for r in reversed(rows)
-                            if r.get("metrics", {}).get(k, {}).get("tolerance")), None) or {}
-                bounds = [b for b in (tol.get("max"), tol.get("min")) if b is not None]
-                panel(ax, k + (" (gated)" if bounds else ""), [r.get("metrics", {}).get(k, {}).get("value") for r in rows],
-                      METRIC_CHANGE, bounds)
-            fig.suptitle(f"{c}: each metric, its gate (dashed) and the steps beyond the thresholds (red)", fontsize=9)
-            fig.tight_layout()
-            name = f"history_{mid}_{tier}_{c}.png"
-            fig.savefig(out / name, dpi=80)
-            plt.close(fig)
+            name = _case_figure(plt, es, c, out / f"history_{mid}_{tier}_{c}.png")
             html.append(f"<h3>{escape(c)}</h3><img src='{name}' alt='{escape(c)} over commits'>")
-        labels_t = sorted({k for e in es for k in (e.get("throughput") or {})})
-        if labels_t:
-            fig, axes = plt.subplots(1, len(labels_t), figsize=(3.2 * len(labels_t), 2.6), squeeze=False)
-            for ax, k in zip(axes[0], labels_t):
-                panel(ax, k, [(e.get("throughput") or {}).get(k) for e in es], TIME_CHANGE)
-            fig.suptitle("throughput (fluid particle-steps per second, the report's measurement)", fontsize=9)
-            fig.tight_layout()
-            name = f"history_{mid}_{tier}_throughput.png"
-            fig.savefig(out / name, dpi=80)
-            plt.close(fig)
+        name = _throughput_figure(plt, es, out / f"history_{mid}_{tier}_throughput.png")
+        if name:
             html.append(f"<h3>Throughput</h3><img src='{name}' alt='throughput over commits'>")
     path = out / "history.html"
     path.write_text("\n".join(html))
     return path
+
+
+def _group_table(mid: str, tier: str, es: list[dict]) -> list[str]:
+    """The HTML of one (machine, tier) group: its heading, the verdict table (newest first) and the
+    changes flagged from one commit to the next."""
+    from html import escape
+
+    m = es[-1]["machine"]
+    html = [f"<h2>{escape(m['cpu'])}, {m['cpu_count']} cores, {escape(m['system'])} (machine {mid}), "
+            f"tier {escape(tier)}</h2>"]
+    cases = sorted({c for e in es for c in e["cases"]})
+    html.append("<table><tr><th>commit</th><th>date</th>" + "".join(f"<th>{escape(c)}</th>" for c in cases) + "</tr>")
+    for e in reversed(es):
+        row = [f"<td>{escape(e['commit'][:12])}{' (modified)' if e.get('dirty') else ''} {escape(str(e.get('version', '')))}</td><td>{escape(str(e.get('commit_date') or e['recorded'])[:19])}</td>"]
+        for c in cases:
+            r = e["cases"].get(c)
+            if r is None:
+                row.append("<td>-</td>")
+                continue
+            verdict = "pass" if r["passed"] else "FAIL"
+            wm = _worst_margin(r)
+            wall = f"{r['wall_seconds']:.0f} s" if _finite(r.get("wall_seconds")) else ""
+            row.append(f"<td class='{verdict}'>{verdict}{'' if wm is None else f' {100 * wm:+.0f} %'} {wall}</td>")
+        if e.get("error"):
+            row.append(f"<td>{escape(e['error'])}</td>")
+        html.append("<tr>" + "".join(row) + "</tr>")
+    html.append("</table><h3>Changes from one commit to the next</h3><ul>")
+    for prev, cur in zip(es, es[1:]):
+        for ch in changes(prev, cur):
+            html.append(f"<li>{escape(cur['commit'][:12])}: {escape(ch['case'])} {escape(ch['what'])}: {escape(ch['change'])}</li>")
+    html.append("</ul>")
+    return html
+
+
+def _panel(ax, es: list[dict], title: str, ys: list, limit: float, bounds=()) -> None:
+    """One quantity over the group's commits; the steps beyond ``limit`` ringed red, gates dashed."""
+    x = list(range(len(es)))
+    labels = [e["commit"][:7] + ("*" if e.get("dirty") else "") for e in es]
+    ys = [y if _finite(y) else float("nan") for y in ys]
+    ax.plot(x, ys, "o-", ms=3)
+    for k, hit in enumerate(_flagged(ys, limit)):
+        if hit:
+            ax.plot(x[k], ys[k], "o", ms=9, mfc="none", mec="red", mew=1.5)
+    for bound in bounds:
+        ax.axhline(bound, color="r", ls="--", lw=0.8)
+    ax.set_title(title, fontsize=8)
+    ax.set_xticks(x, labels, rotation=60, fontsize=6)
+    ax.tick_params(axis="y", labelsize=7)
+
+
+def _case_figure(plt, es: list[dict], case: str, path: Path) -> str:
+    """Every metric of ``case`` (and its wall time and throughput) over the group's commits; the file name."""
+    rows = [(e["cases"].get(case) or {}) for e in es]
+    metrics = sorted({k for r in rows for k in r.get("metrics", {})})
+    panels = metrics + ["wall_seconds", "particle_steps_per_second"]
+    ncol = min(len(panels), 6)
+    nrow = -(-len(panels) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(2.9 * ncol, 2.5 * nrow), squeeze=False)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    for ax, k in zip(axes.ravel(), panels):
+        if k in ("wall_seconds", "particle_steps_per_second"):
+            _panel(ax, es, k, [r.get(k) for r in rows], TIME_CHANGE)
+            continue
+        tol = next((r["metrics"][k].get("tolerance") for r in reversed(rows)
+                    if r.get("metrics", {}).get(k, {}).get("tolerance")), None) or {}
+        bounds = [b for b in (tol.get("max"), tol.get("min")) if b is not None]
+        _panel(ax, es, k + (" (gated)" if bounds else ""), [r.get("metrics", {}).get(k, {}).get("value") for r in rows],
+               METRIC_CHANGE, bounds)
+    fig.suptitle(f"{case}: each metric, its gate (dashed) and the steps beyond the thresholds (red)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path.name
+
+
+def _throughput_figure(plt, es: list[dict], path: Path) -> str | None:
+    """The report's throughput measurements over the group's commits; the file name (None: none recorded)."""
+    labels_t = sorted({k for e in es for k in (e.get("throughput") or {})})
+    if not labels_t:
+        return None
+    fig, axes = plt.subplots(1, len(labels_t), figsize=(3.2 * len(labels_t), 2.6), squeeze=False)
+    for ax, k in zip(axes[0], labels_t):
+        _panel(ax, es, k, [(e.get("throughput") or {}).get(k) for e in es], TIME_CHANGE)
+    fig.suptitle("throughput (fluid particle-steps per second, the report's measurement)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path.name

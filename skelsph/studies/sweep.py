@@ -28,7 +28,7 @@ import traceback
 from concurrent.futures import Executor
 from pathlib import Path
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 from variants import parse_spec
 

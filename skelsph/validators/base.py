@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from reference.params import CaseError, Param
+from reference.params import Param
+
+from skelsph.schema import CaseError
 
 
 @dataclass(frozen=True)

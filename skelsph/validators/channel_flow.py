@@ -7,7 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from reference.params import CaseError, Param, positive
+from reference.params import Param, positive
+
+from skelsph.schema import CaseError
 from skelsph import analytic
 from skelsph.plotting import load_run, pyplot
 

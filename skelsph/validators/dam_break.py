@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from reference import observables
-from reference.params import CaseError, Param, positive
+from reference.params import Param, positive
+from skelsph.schema import CaseError
 from skelsph.data import load_data
 from skelsph.plotting import load_run, pyplot
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from reference import observables
-from reference.params import CaseError, Param, non_negative, positive
+from reference.params import Param, non_negative, positive
+from skelsph.schema import CaseError
 from skelsph import analytic
 from skelsph.output import load_state
 from skelsph.plotting import load_run, pyplot

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from reference.params import CaseError, Param, positive
+from reference.params import Param, positive
+
+from skelsph.schema import CaseError
 from reference.smoothing_kernels import make_kernel
 from skelsph.data import load_data
 from skelsph.plotting import load_run, pyplot

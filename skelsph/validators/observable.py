@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from reference import observables
-from reference.params import CaseError, Param
+from reference.params import Param
+from skelsph.schema import CaseError
 
 from .base import Validator, register
 
@@ -57,7 +58,7 @@ class ObservableMetrics(Validator):
         return tuple(m.get("metric") for m in params["measures"] if isinstance(m, dict))
 
     def __init__(self, params, case):
-        from reference.params import resolve_table
+        from skelsph.schema import resolve_table
 
         super().__init__(params, case)
         self.measures = [resolve_table(case.file, f"validation.measures[{k}]", m, MEASURE, case.dim)

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from reference.params import CaseError, Param
+from reference.params import Param
+
+from skelsph.schema import CaseError
 from skelsph.output import load_state
 from skelsph.plotting import load_run, pyplot
 
@@ -255,64 +257,73 @@ def control_figure(runs: list[Path], out: Path) -> Path:
     fig, axes = plt.subplots(rows, len(runs), figsize=(4.2 * len(runs), 3.8 * rows), squeeze=False)
     for col, run in enumerate(runs):
         metrics, case = load_run(run)
-        st = load_state(run / "state.npz")
         control = next(e for e in case["effects"] if e["type"] == "skeletal_control")
         last = sorted(control["keyframes"], key=lambda k: k["time"])[-1]
         dim = case["case"]["dimension"]
-        target = make_target(last["target"], dim)
-        a, b = (0, 1) if dim == 2 else (0, 2)
-        ax = axes[0][col]
-        grid = voxelise(target, case["sph"]["spacing"])
-        occ = grid.occupied()
-        ax.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
-        f = st.fluid
-        ax.plot(st.position[f, a], st.position[f, b], ".", ms=1.5, color="tab:blue", label="fluid")
-        if (~f).any():
-            ax.plot(st.position[~f, a], st.position[~f, b], ".", ms=1, color="0.4", label="wall")
-        kf = metrics.get("effects_info", {}).get("skeletal_control", {}).get("keyframes", [])
-        if kf:
-            sk = np.array(kf[-1]["skeletal_positions"])
-            ax.plot(sk[:, a], sk[:, b], "r*", ms=6, label="skeletal particles")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)" if dim == 2 else "z (m)")
-        iou = metrics["metrics"]["iou"]["value"]
-        t_m = (metrics.get("validator_info") or {}).get("metric_time")
-        when = f" at t = {t_m:.2f} s" if t_m is not None else ""
-        ax.set_title(f"{metrics['case']}: final state, t = {st.time:.2f} s\nIoU {iou:.3f}{when}", fontsize=10)
-        ax.legend(fontsize=7, loc="best")
-        obs = json.loads((run / "observations.json").read_text())
-        ax2 = axes[1][col]
-        ax2.plot([o["t"] for o in obs], [o["iou"] for o in obs], "-o", ms=3, label="controlled")
-        unc = metrics["metrics"].get("iou_uncontrolled", {}).get("value")
-        if unc is not None:
-            ax2.axhline(unc, color="tab:red", ls="--", label=f"no control: {unc:.2f}")
-        tol = metrics["metrics"]["iou"]["tolerance"]
-        if tol and tol.get("min") is not None:
-            ax2.axhline(tol["min"], color="k", ls=":", label=f"gate {tol['min']}")
-        ax2.set_xlabel("t (s)")
-        ax2.set_ylabel("IoU with the last keyframe")
-        ax2.set_ylim(0, 1)
-        ax2.legend(fontsize=8)
+        occ = voxelise(make_target(last["target"], dim), case["sph"]["spacing"]).occupied()
+        axes_2d = (0, 1) if dim == 2 else (0, 2)
+        _final_panel(axes[0][col], metrics, load_state(run / "state.npz"), occ, axes_2d)
+        _iou_panel(axes[1][col], metrics, json.loads((run / "observations.json").read_text()))
         if rows == 3:
-            ax3 = axes[2][col]
-            unc = (metrics.get("validator_info") or {}).get("uncontrolled")
-            if unc:
-                up = np.array(unc["position"])
-                ax3.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
-                ax3.plot(up[:, a], up[:, b], ".", ms=1.5, color="tab:red", label="fluid, no control")
-                ax3.set_aspect("equal")  # limits: target and uncontrolled fluid both in view
-                ax3.set_xlabel("x (m)")
-                ax3.set_ylabel("y (m)" if dim == 2 else "z (m)")
-                ax3.set_title(f"the same case without control, t = {unc['time']:.2f} s", fontsize=10)
-                ax3.legend(fontsize=7, loc="best")
-            else:
-                ax3.set_axis_off()
+            _uncontrolled_panel(axes[2][col], (metrics.get("validator_info") or {}).get("uncontrolled"), occ, axes_2d)
     fig.tight_layout()
     path = out / "control_shapes.png"
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _final_panel(ax, metrics: dict, st, occ, axes_2d) -> None:
+    """The final fluid (and walls) over the target's voxels, with the last keyframe's skeletal particles."""
+    a, b = axes_2d
+    ax.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
+    f = st.fluid
+    ax.plot(st.position[f, a], st.position[f, b], ".", ms=1.5, color="tab:blue", label="fluid")
+    if (~f).any():
+        ax.plot(st.position[~f, a], st.position[~f, b], ".", ms=1, color="0.4", label="wall")
+    kf = metrics.get("effects_info", {}).get("skeletal_control", {}).get("keyframes", [])
+    if kf:
+        sk = np.array(kf[-1]["skeletal_positions"])
+        ax.plot(sk[:, a], sk[:, b], "r*", ms=6, label="skeletal particles")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)" if b == 1 else "z (m)")
+    iou = metrics["metrics"]["iou"]["value"]
+    t_m = (metrics.get("validator_info") or {}).get("metric_time")
+    when = f" at t = {t_m:.2f} s" if t_m is not None else ""
+    ax.set_title(f"{metrics['case']}: final state, t = {st.time:.2f} s\nIoU {iou:.3f}{when}", fontsize=10)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _iou_panel(ax, metrics: dict, obs: list[dict]) -> None:
+    """IoU with the last keyframe over time, the uncontrolled run's and the gate."""
+    ax.plot([o["t"] for o in obs], [o["iou"] for o in obs], "-o", ms=3, label="controlled")
+    unc = metrics["metrics"].get("iou_uncontrolled", {}).get("value")
+    if unc is not None:
+        ax.axhline(unc, color="tab:red", ls="--", label=f"no control: {unc:.2f}")
+    tol = metrics["metrics"]["iou"]["tolerance"]
+    if tol and tol.get("min") is not None:
+        ax.axhline(tol["min"], color="k", ls=":", label=f"gate {tol['min']}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("IoU with the last keyframe")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=8)
+
+
+def _uncontrolled_panel(ax, unc: dict | None, occ, axes_2d) -> None:
+    """The same case without control at its metric time, over the target's voxels (blank without it)."""
+    if not unc:
+        ax.set_axis_off()
+        return
+    a, b = axes_2d
+    up = np.array(unc["position"])
+    ax.plot(occ[:, a], occ[:, b], "s", color="0.85", ms=3, label="target voxels")
+    ax.plot(up[:, a], up[:, b], ".", ms=1.5, color="tab:red", label="fluid, no control")
+    ax.set_aspect("equal")  # limits: target and uncontrolled fluid both in view
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)" if b == 1 else "z (m)")
+    ax.set_title(f"the same case without control, t = {unc['time']:.2f} s", fontsize=10)
+    ax.legend(fontsize=7, loc="best")
 
 
 def _near_box(centres, target, margin):

@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 
 from reference.steppers.dfsph import complementarity_error, hydrostatic_kappa, jacobi_lambda_max
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from reference.smoothing_kernels import make_kernel
 from skelsph.build import build
 from skelsph.case import load_case

@@ -9,7 +9,7 @@ import textwrap
 import pytest
 
 from skelsph.case import available_cases, load_case, read_case_tables, read_toml
-from reference.params import CaseError
+from skelsph.schema import CaseError
 
 CASES = [p.stem for p in available_cases()]
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from reference.control import targets
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from skelsph.build import build
 from skelsph.case import load_case
 

@@ -94,7 +94,7 @@ def test_a_column_too_coarse_for_its_interior_is_refused_before_it_runs(tmp_path
     """At H/dx = 8 with a support of 4 dx no fluid lies 2 supports below the surface, where the interior
     L-inf is measured: the run and the study are refused naming sph.spacing and its value (not a numpy
     error at the end of the run), and nothing is written."""
-    from reference.params import CaseError
+    from skelsph.schema import CaseError
     from skelsph.studies.convergence import run_convergence
 
     with pytest.raises(CaseError, match=r"sph\.spacing.*0\.0625.*below 0\.0588"):

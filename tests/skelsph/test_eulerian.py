@@ -106,7 +106,7 @@ def test_taylor_green_with_shifting(tmp_path):
 
 
 def test_convergence_table_is_checked():
-    from reference.params import CaseError
+    from skelsph.schema import CaseError
 
     with pytest.raises(CaseError, match="convergence.metrics"):
         load_case("poiseuille_2d", overrides={"convergence.metrics": ["no_such_metric"]})

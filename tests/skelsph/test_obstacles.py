@@ -5,7 +5,7 @@ compiled variant against the reference on a 2D dam break against a block with bo
 import numpy as np
 import pytest
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from reference.state import ParticleKind
 from skelsph.build import build, obstacle_particles
 from skelsph.case import load_case

@@ -134,7 +134,7 @@ def test_the_solvers_of_one_scene_share_one_accuracy_cost_plane(tmp_path):
 
 
 def test_a_scene_must_name_a_built_in_case():
-    from reference.params import CaseError
+    from skelsph.schema import CaseError
     from skelsph.case import load_case
 
     with pytest.raises(CaseError, match="case.scene.*no built-in case"):

@@ -9,7 +9,7 @@ import numpy as np
 
 import pytest
 
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from skelsph.case import load_case
 from skelsph.data import CASES_DIR
 from skelsph.run import run_case

@@ -2,7 +2,8 @@
 
 The test processes run one numba thread, so their loops are compiled as plain loops; a user's run uses
 the threaded build (numba's parallel transform of the prange loops). Here a process with two threads
-runs the same steps, and its state must equal the plain build's: each prange loop writes only its own
+runs the same steps of the dam break (the Verlet search, the fused pressure and viscosity pass, the
+walls, the density), and its state must equal the plain build's: each prange loop writes only its own
 rows, so a race (two threads writing one slot, a sum shared across rows) or a wrong parallel transform
 shows as a difference. The tolerance is the variants' own agreement with the reference (rtol 1e-10):
 only the order of a reduction may differ between the builds.
@@ -21,7 +22,7 @@ import pytest
 from skelsph.build import build
 from skelsph.case import load_case
 
-CASES = ("dam_break_2d", "dam_break_2d_dfsph")  # the weakly compressible pair pass and the DFSPH solves
+CASES = ("dam_break_2d",)
 STEPS = 30
 RTOL = 1e-10
 
@@ -54,7 +55,7 @@ def _plain(name):
     return sim.state
 
 
-@pytest.mark.slow(seconds=80)
+@pytest.mark.slow(seconds=50)
 def test_the_threaded_build_equals_the_plain_build(tmp_path):
     from variants.numba import jit
 

@@ -2,13 +2,16 @@
 200 steps within a stated tolerance, the case's validation metrics still passing, and clear refusals of
 effects it lacks (or a recorded fallback when asked)."""
 
+import copy
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from skelsph.build import build
 from skelsph.case import load_case
 from reference.neighbours import find_pairs
-from reference.params import CaseError
+from skelsph.schema import CaseError
 from variants.numba.neighbours import find_neighbours
 
 ONE_STEP_RTOL = 1e-10
@@ -83,42 +86,64 @@ def test_one_step_matches_the_reference(name):
         _compare(ref, var, ONE_STEP_RTOL)
 
 
+_REFERENCE_RUNS: dict = {}
+
+
+def _reference_run(name):
+    """The reference's states after 1 and 200 steps of ``name`` (coarse), made once per test process and
+    shared by the tests of that case (their xdist group keeps them in one process)."""
+    if name not in _REFERENCE_RUNS:
+        case = load_case(name, tier="coarse")
+        ref = build(case)
+        snapshots = []
+        for k in range(200):
+            ref.step(case["time"]["end"])
+            if k in (0, 199):
+                snapshots.append(SimpleNamespace(state=copy.deepcopy(ref.state), settings=ref.settings))
+        _REFERENCE_RUNS[name] = snapshots
+    return _REFERENCE_RUNS[name]
+
+
+def _sharing_the_reference(*names):
+    return [pytest.param(*n, marks=pytest.mark.xdist_group(f"reference_200_{n[0]}")) for n in names]
+
+
 @pytest.mark.slow(seconds=70)  # the variant's compilation
-@pytest.mark.parametrize("name,variant", [("dam_break_3d", "numba_fastmath"), ("hydrostatic_column_2d", "numba_float32")])
+@pytest.mark.parametrize("name,variant", _sharing_the_reference(("dam_break_3d", "numba_fastmath"),
+                                                                ("hydrostatic_column_2d", "numba_float32")))
 def test_labelled_variants_one_and_200_steps(name, variant):
     """numba_fastmath and numba_float32: separate, labelled variants, held to their own tolerances. Each
-    runs one case (3D and 2D between them): a run's cost is the variant's compilation for that dimension
-    (about 50 s on 2 cores), and the loops are the same source in both dimensions."""
+    runs one case (3D and 2D between them): a run's cost is the variant's compilation for that dimension,
+    and the loops are the same source in both dimensions."""
     import importlib
 
     one, many = {"numba_fastmath": (FASTMATH_ONE_STEP_RTOL, FASTMATH_MANY_STEPS_RTOL),
                  "numba_float32": (FLOAT32_ONE_STEP_RTOL, FLOAT32_MANY_STEPS_RTOL)}[variant]
     case = load_case(name, tier="coarse")
-    ref, var = build(case), build(case, variant)
+    first, last = _reference_run(name)
+    var = build(case, variant)
     jit = importlib.import_module(f"variants.{variant}.jit")
     assert var.context_class.__module__ == f"variants.{variant}.context"
     assert jit.FLAGS["fastmath"] == (variant == "numba_fastmath")
     assert jit.REAL == (np.float32 if variant == "numba_float32" else np.float64)
-    ref.step(case["time"]["end"])
     var.step(case["time"]["end"])
     if variant == "numba_float32":
         assert var.context_class.verlet.built_at.dtype == np.float32  # the positions the loops read
-    _compare(ref, var, one)
+    _compare(first, var, one)
     for _ in range(199):
-        ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
-    _compare(ref, var, many)
+    _compare(last, var, many)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["hydrostatic_column_2d", "dam_break_2d", "dam_break_3d", "poiseuille_2d"])
+@pytest.mark.parametrize("name", _sharing_the_reference(("hydrostatic_column_2d",), ("dam_break_2d",),
+                                                        ("dam_break_3d",), ("poiseuille_2d",)))
 def test_200_steps_stay_with_the_reference(name):
     case = load_case(name, tier="coarse")
-    ref, var = build(case), build(case, "numba")
+    var = build(case, "numba")
     for _ in range(200):
-        ref.step(case["time"]["end"])
         var.step(case["time"]["end"])
-    _compare(ref, var, MANY_STEPS_RTOL)
+    _compare(_reference_run(name)[1], var, MANY_STEPS_RTOL)
 
 
 def test_a_missing_effect_is_refused_or_falls_back_when_asked():

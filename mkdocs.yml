@@ -57,6 +57,7 @@ nav:
           - hand_liquid_3d_dfsph: notes/cases/hand_liquid_3d_dfsph.md
           - hand_liquid_3d_paper: notes/cases/hand_liquid_3d_paper.md
           - hand_smoke_3d_paper: notes/cases/hand_smoke_3d_paper.md
+          - hydrostatic_column_2d: notes/cases/hydrostatic_column_2d.md
           - hydrostatic_column_2d_dfsph: notes/cases/hydrostatic_column_2d_dfsph.md
           - hydrostatic_column_3d: notes/cases/hydrostatic_column_3d.md
           - hydrostatic_column_3d_dfsph: notes/cases/hydrostatic_column_3d_dfsph.md

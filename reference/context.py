@@ -45,6 +45,7 @@ class SPHSettings:
     colour_kernel: SmoothingKernel | None = None
     density_form: str = "summation"
     density_diffusion: float = 0.0  # delta of Molteni & Colagrossi 2009 (continuity form; 0: none)
+    density_diffusion_gravity: object | None = None  # g(t) (m/s^2): the hydrostatic correction (below); None: off
     builds: Counter = field(default_factory=Counter)  # what every context of this simulation built, by name
 
     @property
@@ -158,12 +159,15 @@ class StepContext:
     def density_diffusion_rate(self) -> np.ndarray:
         """Density diffusion of delta-SPH (Molteni & Colagrossi 2009, eq. 7), kg/m^3/s, added to the
         continuity rate when ``settings.density_diffusion`` = delta > 0:
-            D_i = 2 delta h c sum_j V_j (rho_j - rho_i) (-x_ij . grad_i W_ij) / (|x_ij|^2 + eta^2),
+            D_i = 2 delta h c sum_j V_j (rho_j - rho_i - rho^H_ji) (-x_ij . grad_i W_ij) / (|x_ij|^2 + eta^2),
         over fluid neighbours j (walls take no part), h = support / 2 the smoothing length, c the sound
         speed, V_j = m_j / rho_j, eta = 0.1 h (their regularisation). It damps the density (pressure)
-        noise of weakly compressible SPH; it is the plain form, which also acts on a hydrostatic density
-        gradient (Antuono et al. 2012 correct it with a renormalised gradient): use it for short,
-        violent flows, not for long rests."""
+        noise of weakly compressible SPH. The plain form (rho^H_ji = 0) also diffuses a hydrostatic
+        density gradient, which no long rest survives; with ``settings.density_diffusion_gravity`` (g at
+        the step's time, m/s^2, a callable of t: the gravity effect's ramp included) it diffuses only the departure from hydrostatics (Fourtakas, Dominguez, Vacondio & Rogers 2019,
+        Comput. Fluids 190:346-361, their density diffusion term): rho^H_ji = rho^H_j - rho^H_i = rho0 g . (x_j - x_i) / c^2, the hydrostatic density
+        difference of the linearised equation of state (d rho = dp / c^2, dp = rho0 g . dx; its
+        second-order term, of relative size g |x_ij| / c^2 < 1e-3 here, is left out)."""
         pairs = self.fluid_pairs
         st = self.state
         fluid_j = st.fluid[pairs.j]
@@ -173,7 +177,11 @@ class StepContext:
         rho = st.density
         i, j = pairs.i[fluid_j], pairs.j[fluid_j]
         xg = -np.einsum("ij,ij->i", pairs.r_ij[fluid_j], grad[fluid_j])  # -x_ij . grad_i W_ij >= 0
-        term = st.mass[j] / rho[j] * (rho[j] - rho[i]) * xg / (pairs.distance[fluid_j] ** 2 + (0.1 * h) ** 2)
+        difference = rho[j] - rho[i]
+        gravity = self.settings.density_diffusion_gravity
+        if gravity is not None:  # x_j - x_i = -r_ij
+            difference = difference + pairs.r_ij[fluid_j] @ (self.eos.rest_density * gravity(st.time) / c**2)
+        term = st.mass[j] / rho[j] * difference * xg / (pairs.distance[fluid_j] ** 2 + (0.1 * h) ** 2)
         return 2.0 * self.settings.density_diffusion * h * c * np.bincount(i, weights=term, minlength=st.n)
 
     @property

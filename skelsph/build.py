@@ -25,7 +25,7 @@ from reference.smoothing_kernels import lattice_sum, make_kernel
 from reference.state import ParticleKind, ParticleState
 from variants import VARIANTS, get_variant
 
-from .case import Case
+from .case import Case, density_diffusion_form
 
 
 def lattice(lower, upper, spacing) -> np.ndarray:
@@ -310,6 +310,12 @@ def _settings(case: Case, effects: list, density_kernel, eos) -> SPHSettings:
     if case["boundary"] is not None:
         b = case["boundary"]
         boundary = BOUNDARIES[b["type"]](body_acceleration=BodyAcceleration(gravity, dim), no_slip=b["no_slip"])
+    hydrostatic = None  # the gravity whose hydrostatic density the diffusion leaves alone
+    if density_diffusion_form(case) == "fourtakas2019":
+        if gravity is None:
+            raise CaseError(case.file, "sph.density_diffusion_form", "fourtakas2019",
+                            "the hydrostatic correction needs a gravity effect (its g)")
+        hydrostatic = BodyAcceleration(gravity, dim)  # g f(t): the ramp included
     dom = case["domain"]
     periodic = np.array(dom["periodic"], dtype=bool)
     lengths = np.where(periodic, np.array(dom["upper"]) - np.array(dom["lower"]), 0.0)
@@ -324,6 +330,7 @@ def _settings(case: Case, effects: list, density_kernel, eos) -> SPHSettings:
         colour_kernel=make_kernel("poly6", support, dim),
         density_form=case["sph"]["density"],
         density_diffusion=case["sph"]["density_diffusion"],
+        density_diffusion_gravity=hydrostatic,
     )
 
 

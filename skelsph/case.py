@@ -44,6 +44,8 @@ def _known_scene(name: str) -> str | None:
     return "no built-in case of that name (see `skelsph cases`)"
 
 
+DENSITY_DIFFUSION_FORMS = ("molteni_colagrossi2009", "fourtakas2019")  # the first: the default
+
 SCHEMA: dict[str, dict[str, Param]] = {
     "case": {
         "name": Param("str", doc="case name (equals the file stem)"),
@@ -84,6 +86,9 @@ SCHEMA: dict[str, dict[str, Param]] = {
                          choices=("summation", "continuity")),
         "density_diffusion": Param("float", 0.0, doc="delta of the Molteni & Colagrossi 2009 density diffusion "
                                    "(continuity form only; their value 0.1; 0: none)", check=non_negative),
+        "density_diffusion_form": Param("str", "molteni_colagrossi2009", choices=DENSITY_DIFFUSION_FORMS,
+                                        doc="the plain form, or fourtakas2019: only the departure from hydrostatics "
+                                        "is diffused (the gravity effect's g; for a fluid at rest under gravity)"),
     },
     "domain": {
         "lower": Param("vector", unit="m"),
@@ -466,7 +471,14 @@ def _resolve_sph(file: str, raw: Any, dim: int) -> dict:
     if sph["density_diffusion"] > 0 and sph["density"] != "continuity":
         raise CaseError(file, "sph.density_diffusion", sph["density_diffusion"],
                         "density diffusion acts on the continuity density rate: set sph.density = 'continuity'")
+    if sph["density_diffusion_form"] == DENSITY_DIFFUSION_FORMS[0]:  # written only where given: a case
+        del sph["density_diffusion_form"]  # without it keeps its case hash (readers: density_diffusion_form())
     return sph
+
+
+def density_diffusion_form(case) -> str:
+    """The case's ``sph.density_diffusion_form`` (its default where the case does not name one)."""
+    return case["sph"].get("density_diffusion_form", DENSITY_DIFFUSION_FORMS[0])
 
 
 def _resolve_domain(file: str, raw: Any, dim: int) -> dict:

@@ -97,3 +97,35 @@ def test_density_diffusion_is_zero_on_a_uniform_density_and_off_by_default():
     assert np.abs(ctx.density_diffusion_rate).max() == 0.0
     ctx2 = _noisy_lattice()
     assert ctx2.settings.density_diffusion == 0.0
+
+
+def test_the_hydrostatic_correction_leaves_a_column_at_rest_alone():
+    """Fourtakas et al. 2019: on the linear hydrostatic density rho0 (1 + g (H - y) / c^2) of a column the
+    corrected diffusion is 0 (its pair differences cancel the hydrostatic ones), where the plain form
+    moves the densities of the rows near the top and the bottom (their neighbours lie on one side) and so
+    diffuses the stratification away; on density noise the corrected form still damps the noise."""
+    from reference.simulation import BodyAcceleration
+
+    class Gravity:
+        g = np.array([0.0, -9.81])
+
+        @staticmethod
+        def factor(time):
+            return 1.0
+
+    ctx = _noisy_lattice()
+    c2 = float(ctx.eos.sound_speed) ** 2
+    y = ctx.state.position[:, 1]
+    ctx.state.density[:] = 1000.0 * (1.0 + 9.81 * (y.max() - y) / c2)
+    ctx.settings.density_diffusion = 0.1
+    plain = ctx.density_diffusion_rate.copy()
+    ctx.settings.density_diffusion_gravity = BodyAcceleration(Gravity, 2)
+    corrected = ctx.density_diffusion_rate
+    edge = (y < y.min() + 0.03) | (y > y.max() - 0.03)  # the rows within a support (0.03 m) of the ends
+    assert np.abs(plain[edge]).max() > 100 * np.abs(plain[~edge]).max()  # the plain form moves the end rows
+    assert np.abs(corrected).max() <= 1e-9 * np.abs(plain).max()
+    noisy = _noisy_lattice()
+    noisy.settings.density_diffusion = 0.1
+    noisy.settings.density_diffusion_gravity = BodyAcceleration(Gravity, 2)
+    fluct = noisy.state.density - noisy.state.density.mean()
+    assert np.sum(fluct * noisy.density_diffusion_rate) < 0.0  # the variance still falls

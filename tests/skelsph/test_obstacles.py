@@ -105,6 +105,21 @@ def test_density_diffusion_needs_the_continuity_form(tmp_path):
     assert err.value.key == "sph.density_diffusion"
 
 
+def test_the_hydrostatic_density_diffusion_needs_gravity_and_a_known_form(tmp_path):
+    """sph.density_diffusion_form = "fourtakas2019" takes g from the gravity effect: without one the
+    build refuses it, naming the key; an unknown form is refused by the case's schema."""
+    hydrostatic = CASE.replace("density_diffusion = 0.1", 'density_diffusion = 0.1\ndensity_diffusion_form = "fourtakas2019"')
+    assert build(load_case(_write(tmp_path, hydrostatic), tier=None)).settings.density_diffusion_gravity is not None
+    gravity = '[[effects]]\ntype = "gravity"\nacceleration = [0.0, -9.81]\n'
+    assert gravity in hydrostatic
+    weightless = hydrostatic.replace(gravity, "")
+    with pytest.raises(CaseError) as err:
+        build(load_case(_write(tmp_path, weightless), tier=None))
+    assert err.value.key == "sph.density_diffusion_form" and "gravity" in str(err.value)
+    with pytest.raises(CaseError, match="must be one of"):
+        load_case(_write(tmp_path, CASE.replace("density_diffusion = 0.1", 'density_diffusion_form = "plain"')), tier=None)
+
+
 def test_compiled_obstacle_and_density_diffusion_match_the_reference(tmp_path):
     case = load_case(_write(tmp_path), tier=None)
     ref, var = build(case), build(case, "numba")

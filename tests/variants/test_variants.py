@@ -437,11 +437,17 @@ WHOLE_CASE_TESTED = [  # the cases tests/skelsph runs whole with the compiled va
 PAPER_CONFIGURATIONS = ["sphere_keyframe_2d_paper", "hand_liquid_3d_paper"]  # fitted weighting, Müller's SPH
 
 
-@pytest.mark.parametrize("name", ["dam_break_2d", "dam_break_3d"])
-def test_density_diffusion_in_the_fused_pass_matches_the_reference(name):
-    """delta-SPH's diffusion, added by the half-list density pass (dam_break_obstacle_3d's path), agrees
-    with the reference's full-pair form: one step to rtol 1e-10, ten to 1e-8."""
-    case = load_case(name, tier="coarse", overrides=DIFFUSION)
+HYDROSTATIC_DIFFUSION = {**DIFFUSION, "sph.density_diffusion_form": "fourtakas2019"}
+
+
+@pytest.mark.parametrize("name,overrides", [("dam_break_2d", DIFFUSION), ("dam_break_3d", DIFFUSION),
+                                            ("dam_break_2d", HYDROSTATIC_DIFFUSION),
+                                            ("hydrostatic_column_2d", HYDROSTATIC_DIFFUSION)])
+def test_density_diffusion_in_the_fused_pass_matches_the_reference(name, overrides):
+    """delta-SPH's diffusion, plain or with the hydrostatic correction, added by the half-list density
+    pass (dam_break_obstacle_3d's path) or the full-row one (the column's), agrees with the reference's
+    full-pair form: one step to rtol 1e-10, ten to 1e-8."""
+    case = load_case(name, tier="coarse", overrides=overrides)
     ref, var = build(case), build(case, "numba")
     for k in range(10):
         ref.step(case["time"]["end"])

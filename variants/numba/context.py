@@ -87,11 +87,13 @@ def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k,
 
 
 @njit_parallel
-def density_diffusion_rate(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, kid, k, H, coeff, eta2):
+def density_diffusion_rate(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, kid, k, H, coeff, eta2,
+                           hydrostatic):
     """Molteni & Colagrossi 2009 density diffusion (reference.context.StepContext.density_diffusion_rate):
-    D_i = coeff sum_j V_j (rho_j - rho_i) (-r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) over fluid j,
-    coeff = 2 delta h c; kg/m^3/s."""
-    n = len(offsets) - 1
+    D_i = coeff sum_j V_j (rho_j - rho_i + a . r_ij) (-r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) over fluid
+    j, coeff = 2 delta h c; kg/m^3/s. ``hydrostatic`` a = rho0 g / c^2 (kg/m^4, Fourtakas et al. 2019's
+    correction), or zeros for the plain form."""
+    n, d = len(offsets) - 1, len(length)
     out = np.zeros(n)
     for row in prange(len(rows)):
         i = rows[row]
@@ -100,23 +102,25 @@ def density_diffusion_rate(offsets, nbr, x, wrap, length, support2, rows, fluid,
             j = nbr[q]
             if not fluid[j]:
                 continue
-            d2 = pair_offset(x, i, j, wrap, length)[3]
+            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
             if d2 >= support2:
                 continue
-            s += mass[j] / rho[j] * (rho[j] - rho[i]) * (-gradient_factor(kid, k, H, np.sqrt(d2)) * d2) / (d2 + eta2)
+            diff = rho[j] - rho[i] + (r0 * hydrostatic[0] + r1 * hydrostatic[1] + (r2 * hydrostatic[2] if d == 3 else 0.0))
+            s += mass[j] / rho[j] * diff * (-gradient_factor(kid, k, H, np.sqrt(d2)) * d2) / (d2 + eta2)
         out[i] = coeff * s
     return out
 
 
 @njit_parallel
 def density_rate_symmetric(offsets, nbr, x, wrap, length, rows, fluid, mass, v, gradients, threads, rho, coeff,
-                           eta2):
+                           eta2, hydrostatic):
     """density_rate over the half lists with the force pass's gradient factors (one per half-list
     candidate, 0 beyond the support): each fluid-fluid pair once, the term (v_i - v_j) . grad W_ij being
     the same for i and j (both differences change sign); per-thread copies as in
     effects._pressure_and_viscosity_symmetric. ``coeff`` > 0 adds density_diffusion_rate in the same pass
-    (coeff = 2 delta h c, eta2 = eta^2): its pair factor psi = (rho_j - rho_i) (-r_ij . grad_i W_ij) /
-    (|r_ij|^2 + eta^2) changes sign with i <-> j, so i gains V_j psi and j loses V_i psi (fluid pairs only)."""
+    (coeff = 2 delta h c, eta2 = eta^2, ``hydrostatic`` a as there): its pair factor psi = (rho_j - rho_i +
+    a . r_ij) (-r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) changes sign with i <-> j, so i gains V_j psi and j
+    loses V_i psi (fluid pairs only)."""
     n, d = len(offsets) - 1, len(length)
     R = np.zeros((threads, n))
     diffuse = coeff > 0.0
@@ -136,7 +140,9 @@ def density_rate_symmetric(offsets, nbr, x, wrap, length, rows, fluid, mass, v, 
                 if fluid[j]:
                     R[t, j] += mass[i] * term
                     if diffuse:
-                        psi = (rho[j] - rho[i]) * (-gradients[q] * d2) / (d2 + eta2)
+                        diff = rho[j] - rho[i] + (r0 * hydrostatic[0] + r1 * hydrostatic[1]
+                                                  + (r2 * hydrostatic[2] if d == 3 else 0.0))
+                        psi = diff * (-gradients[q] * d2) / (d2 + eta2)
                         s_diff += mass[j] / rho[j] * psi
                         R[t, j] -= coeff * mass[i] / rho[i] * psi
             R[t, i] += s + coeff * s_diff
@@ -414,17 +420,22 @@ class NumbaStepContext(StepContext):
         delta = self.settings.density_diffusion
         h = self.settings.smoothing_length
         coeff, eta2 = 2.0 * delta * h * float(self.eos.sound_speed), (0.1 * h) ** 2  # reference: eta = 0.1 h
+        hydrostatic = np.zeros(3)  # a = rho0 g / c^2 of the hydrostatic correction (zeros: the plain form)
+        gravity = self.settings.density_diffusion_gravity
+        if gravity is not None:
+            g = gravity(st.time)
+            hydrostatic[:len(g)] = self.eos.rest_density * g / float(self.eos.sound_speed) ** 2
         if hasattr(self, "_stored_gradients"):  # filled by the (half-list) force pass of this context
             offsets, j, x, wrap, length, _ = self.lists.half_args
             # the diffusion in the same pass (coeff 0: none)
             return density_rate_symmetric(offsets, j, x, wrap, length, self.fluid_rows, st.fluid, st.mass,
                                           st.velocity, self._stored_gradients, numba.get_num_threads(),
-                                          st.density, coeff if delta > 0.0 else 0.0, eta2)
+                                          st.density, coeff if delta > 0.0 else 0.0, eta2, hydrostatic)
         rate = density_rate(*self.lists.args, self.fluid_rows, st.mass, st.velocity,
                             *kernel_args(self.density_kernel))
         if delta > 0.0:
             rate = rate + density_diffusion_rate(*self.lists.args, self.fluid_rows, st.fluid, st.mass, st.density,
-                                                 *kernel_args(self.density_kernel), coeff, eta2)
+                                                 *kernel_args(self.density_kernel), coeff, eta2, hydrostatic)
         return rate
 
     @cached_property

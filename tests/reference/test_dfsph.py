@@ -118,7 +118,8 @@ def test_a_dfsph_case_is_checked(overrides, key):
 
 def test_dfsph_refuses_a_pressure_effect():
     with pytest.raises(CaseError, match="computes the pressure itself") as err:
-        load_case("hydrostatic_column_2d", overrides={"pressure_solver.type": "dfsph", "sph.density": "summation"})
+        load_case("hydrostatic_column_2d", overrides={"pressure_solver.type": "dfsph", "sph.density": "summation",
+                                                      "sph.density_diffusion": 0.0})
     assert err.value.key == "effects.pressure_monaghan1992"
     with pytest.raises(CaseError) as err:
         load_case(CASE, overrides={"pressure_solver.relaxation": 1.5})

@@ -13,7 +13,7 @@ A run directory holds
 Checkpoints (skelsph.run.checkpoint) are explicit state, written every ``time.checkpoint_interval``
 simulated seconds, every ``time.checkpoint_wall_interval`` wall seconds and on SIGINT. ``resume_run(dir)``
 rebuilds the simulation from case.toml and loads the latest; the result is bitwise identical to an
-uninterrupted run (tests/run/test_resume.py), because nothing in a step depends on the wall clock. A
+uninterrupted run (tests/skelsph/test_resume.py), because nothing in a step depends on the wall clock. A
 checkpoint is only read back by the code version that wrote it and only for the case whose hash it carries.
 """
 

@@ -1,7 +1,7 @@
 import os
 
 # pytest-xdist runs one test process per core (`make test`: -n auto): numba's or BLAS's threads in each
-# would oversubscribe the cores (a small run then takes 10-30x longer, a fit 4x). One thread per test
+# would oversubscribe the cores (a small run or a fit then takes many times longer). One thread per test
 # process, for numba (read when numba is imported; with one thread its loops compile as plain loops,
 # variants/numba/jit.py), BLAS and OpenMP (set here for subprocesses, limited here for this one); the
 # benchmarks (not collected here) measure threads.

@@ -42,8 +42,7 @@ def executor(spec: str = "local", jobs: int | None = None, fresh_workers: bool =
 def share_the_cores(threads: int) -> None:
     """Limit this process's BLAS and OpenMP threads to ``threads`` (a pool process: the cores over the
     processes). OpenBLAS's threads spin while they wait for work, so processes that together run more
-    of them than there are cores slow each other many times over (an RBF fit beside one busy process:
-    15 s with one BLAS thread, 65 s with two, on 2 cores)."""
+    of them than there are cores slow each other many times over."""
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=threads)

@@ -2,7 +2,7 @@
 the Martin & Moyce dam break, each side set up as its own users set it up, runs repeated and interleaved.
 
     python benchmarks/peers/race.py [--scene 2d_50k] [--threads 2] [--repeats 3] [--peer-cfl 0.75,0.5]
-                                    [--out reports/race]
+                                    [--peer-viscosity 0.01] [--out reports/race]
     python benchmarks/peers/race.py --table reports/race/race.json      # the table again from the record
     python benchmarks/peers/race.py --profile --scene 2d_13k            # one run each, phase by phase
 
@@ -15,7 +15,9 @@ Sides (each run in its own process, one at a time, in rounds that alternate whic
                 its absolute step bounds binds; its times are in its own seconds, t_end sqrt(1 m / a)),
                 Bender 2019 volume-map walls as its own dam-break scenes use, its DFSPH defaults (the same
                 tolerances), ``cflFactor`` 0.75 (dt = 0.75 * 0.4 d / |v|max: skelsph's Courant number) and
-                its own default 0.5. Its volume map is built once before the timed runs (SPlisHSPlasH
+                its own default 0.5; its "Standard viscosity" at ``--peer-viscosity`` (default 0.01 m^2/s, the
+                method's default and its DamBreakModel scenes' value; 0: inviscid), as skelsph's dam break
+                carries its artificial viscosity (alpha 0.02). Its volume map is built once before the timed runs (SPlisHSPlasH
                 writes it to Cache/; the timed scenes name it as their ``mapFile``); the build is reported on its own,
                 the map's loading is the peer's first step, shown on its own and left out of its compared time.
 
@@ -75,7 +77,8 @@ def _json_tail(stdout: str) -> dict:
     return json.loads(stdout.strip().splitlines()[-1])
 
 
-def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: Path, t_end: float | None = None) -> dict:
+def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: Path, t_end: float | None = None,
+             viscosity: float = 0.0) -> dict:
     """One SPlisHSPlasH run: its record with the front scored by the suite's function."""
     from skelsph.studies.time_to_solution import SCENES, peer_front_errors
 
@@ -84,13 +87,13 @@ def peer_run(scene: str, cfl_factor: float, threads: int, scene_dir: Path, out: 
     t_peer = (t_end if t_end is not None else T_END[dim]) * scale
     counts = _counts(dim, spacing)
     cmd = [sys.executable, str(SCRIPT), "race", str(dim), ",".join(map(str, counts)), repr(spacing * PEER_A / A),
-           repr(cfl_factor), repr(t_peer), str(scene_dir), str(out)]
+           repr(cfl_factor), repr(t_peer), str(scene_dir), str(out), repr(viscosity)]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, env=peer_env(threads), capture_output=True, text=True, timeout=7200)
     elapsed = time.perf_counter() - t0
     if r.returncode != 0:
-        return {"side": "SPlisHSPlasH", "status": "error", "cfl_factor": cfl_factor, "error": r.stderr[-800:],
-                "process_seconds": elapsed}
+        return {"side": "SPlisHSPlasH", "status": "error", "cfl_factor": cfl_factor, "viscosity": viscosity,
+                "error": r.stderr[-800:], "process_seconds": elapsed}
     rec = _json_tail(r.stdout)
     samples = [[t / scale, z, h] for t, z, h in rec.pop("samples")]
     rec["samples"] = [[round(t, 6), round(z, 4), round(h, 4)] for t, z, h in samples]  # (t s at a = A, Z, H)
@@ -165,7 +168,7 @@ def _machine() -> dict:
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
 
 
-def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Path) -> dict:
+def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Path, viscosity: float) -> dict:
     from skelsph.studies.race import table, valid
     from skelsph.studies.time_to_solution import SCENES
 
@@ -173,10 +176,11 @@ def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Pa
     path = out / "race.json"
     record = json.loads(path.read_text()) if path.exists() else {"races": []}
     race = {"scene": scene, "dim": SCENES[scene][0], "threads": threads, "repeats": repeats, "machine": _machine(),
-            "peer_counts": _counts(*SCENES[scene]), "runs": [], "map_build": None}
-    record["races"] = [r for r in record["races"] if (r["scene"], r["threads"]) != (scene, threads)] + [race]
-    work = out / "work" / f"{scene}-{threads}t"
-    scene_dir = work / "peer-scene"
+            "peer_counts": _counts(*SCENES[scene]), "peer_viscosity": viscosity, "runs": [], "map_build": None}
+    key = (scene, threads, viscosity)
+    record["races"] = [r for r in record["races"] if (r["scene"], r["threads"], r.get("peer_viscosity", 0.0)) != key] + [race]
+    work = out / "work" / (f"{scene}-{threads}t" + (f"-nu{viscosity:g}" if viscosity else ""))
+    scene_dir = out / "work" / f"{scene}-{threads}t" / "peer-scene"  # the volume map depends on the geometry only
 
     def save():
         path.write_text(json.dumps(record, indent=1))
@@ -185,7 +189,7 @@ def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Pa
     # the peer's volume map: a run of a few steps builds it into scene_dir/Cache; the timed runs' scenes
     # name it as their mapFile (in 2D SPlisHSPlasH would otherwise build it again in every run)
     t0 = time.perf_counter()
-    prep = peer_run(scene, peer_cfls[0], threads, scene_dir, work / "peer-map", t_end=1e-4)
+    prep = peer_run(scene, peer_cfls[0], threads, scene_dir, work / "peer-map", t_end=1e-4, viscosity=viscosity)
     race["map_build"] = {"seconds": time.perf_counter() - t0, "status": prep["status"],
                          "first_step_seconds": prep.get("first_step_seconds"), "cached": True}
     save()
@@ -196,7 +200,8 @@ def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Pa
         order = sides if i % 2 == 0 else sides[::-1]
         for side, cfl in order:
             run_dir = work / f"{side}-{cfl}-{i}"
-            rec = skelsph_run(scene, threads, run_dir) if cfl is None else peer_run(scene, cfl, threads, scene_dir, run_dir)
+            rec = (skelsph_run(scene, threads, run_dir) if cfl is None
+                   else peer_run(scene, cfl, threads, scene_dir, run_dir, viscosity=viscosity))
             rec.update(round=i, config=_label(rec))
             rec["valid"] = valid(rec)
             race["runs"].append(rec)
@@ -206,7 +211,7 @@ def race(scene: str, threads: int, repeats: int, peer_cfls: list[float], out: Pa
     return record
 
 
-def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
+def profile(scene: str, threads: int, cfl: float, out: Path, viscosity: float) -> dict:
     """One run of each side at ``scene`` (the peer at ``cfl``), after the peer's volume map is built: where a
     step goes, phase by phase, each code timed by its own timers (skelsph.studies.race.phase_profile).
     Writes OUT/profile.json (appended per scene and threads) and OUT/profile.md."""
@@ -214,11 +219,11 @@ def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
 
     work = out / "work" / f"profile-{scene}-{threads}t"
     scene_dir = work / "peer-scene"
-    prep = peer_run(scene, cfl, threads, scene_dir, work / "peer-map", t_end=1e-4)
+    prep = peer_run(scene, cfl, threads, scene_dir, work / "peer-map", t_end=1e-4, viscosity=viscosity)
     if prep["status"] != "ok":
         sys.exit(f"race.py: SPlisHSPlasH could not build its scene's volume map: {prep['error']}")
     ours = skelsph_run(scene, threads, work / "skelsph")
-    peer = peer_run(scene, cfl, threads, scene_dir, work / "peer")
+    peer = peer_run(scene, cfl, threads, scene_dir, work / "peer", viscosity=viscosity)
     for rec in (ours, peer):
         if rec.get("status") != "ok":
             sys.exit(f"race.py: a profile run failed: {rec.get('error')}")
@@ -244,7 +249,9 @@ def profile(scene: str, threads: int, cfl: float, out: Path) -> dict:
 def _label(rec: dict) -> str:
     if rec["side"] == "skelsph":
         return "skelsph DFSPH (Courant 0.3)"
-    return f"SPlisHSPlasH DFSPH (cflFactor {rec.get('cfl_factor', '?')}: Courant {0.4 * rec.get('cfl_factor', math.nan):.2f})"
+    nu = rec.get("viscosity", 0.0)
+    return (f"SPlisHSPlasH DFSPH (cflFactor {rec.get('cfl_factor', '?')}: Courant {0.4 * rec.get('cfl_factor', math.nan):.2f}"
+            + (f", viscosity {nu:.3g} m^2/s)" if nu else ", inviscid)"))
 
 
 def main() -> None:
@@ -253,6 +260,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--peer-cfl", default="0.75,0.5")
+    ap.add_argument("--peer-viscosity", type=float, default=0.01, help="the peer's Standard viscosity, m^2/s (0: none)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "race")
     ap.add_argument("--table", type=Path, help="write table.md beside this race.json and stop")
     ap.add_argument("--profile", action="store_true", help="one run of each side (the first --peer-cfl), phase by "
@@ -268,9 +276,10 @@ def main() -> None:
     if args.scene not in SCENES:
         sys.exit(f"race.py: --scene {args.scene!r} is not a scene (known: {', '.join(SCENES)})")
     if args.profile:
-        profile(args.scene, args.threads, float(args.peer_cfl.split(",")[0]), args.out.resolve())
+        profile(args.scene, args.threads, float(args.peer_cfl.split(",")[0]), args.out.resolve(), args.peer_viscosity)
         return
-    race(args.scene, args.threads, args.repeats, [float(c) for c in args.peer_cfl.split(",")], args.out.resolve())
+    race(args.scene, args.threads, args.repeats, [float(c) for c in args.peer_cfl.split(",")], args.out.resolve(),
+         args.peer_viscosity)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ set-ups kept for the per-step window and time-to-solution benchmarks (skelsph's 
 where its absolute cflMinTimeStepSize binds, Akinci 2012 single-layer walls, a fixed WCSPH step): their
 figures are not a comparison its users would accept, and the page no longer shows them.
 
-    python splishsplash_scene.py race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR
+    python splishsplash_scene.py race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR [VISCOSITY]
     python splishsplash_scene.py DIM SPACING START_STEPS WINDOW_STEPS OUT_DIR
     python splishsplash_scene.py tts DIM SPACING METHOD T_END OUT_DIR      # METHOD: wcsph | dfsph
 
@@ -149,12 +149,16 @@ MAP_CELL = float(__import__("os").environ.get("RACE_MAP_CELL", "1"))  # the volu
 PEER_A = 1.0  # m: the race's column width, SPlisHSPlasH's own scenes' scale (its absolute step bounds do not bind)
 
 
-def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: float, scene_dir: Path) -> Path:
+def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: float, scene_dir: Path,
+               viscosity: float = 0.0) -> Path:
     """The fair race's scene, as SPlisHSPlasH's own dam-break scenes set one up (``data/Scenes/DamBreakModel*.json``):
     metre scale (column width PEER_A), DFSPH (simulationMethod 4) with its defaults (maxError 0.01 %,
     maxErrorV 0.1 %, divergence solver on, 2-100 iterations), the adaptive CFL step (cflMethod 1) at
     ``cfl_factor`` (dt = cflFactor 0.4 d / |v|max; its default 0.5; 0.75 is skelsph's Courant number 0.3),
-    Bender 2019 volume-map walls (boundaryHandlingMethod 2) of a closed box, no viscosity, no output.
+    Bender 2019 volume-map walls (boundaryHandlingMethod 2) of a closed box, no output. ``viscosity`` (m^2/s):
+    0 for none; else its "Standard viscosity" (viscosityMethod 1: a_i = 2(d+2) nu sum_j m_j/rho_j
+    (v_ij . x_ij) / (|x_ij|^2 + 0.01 h^2) grad W_ij, the walls free-slip, viscosityBoundary 0), whose default
+    0.01 m^2/s its DamBreakModel scenes keep.
     The fluid block holds ``counts`` particles per axis (x, height[, depth]) at ``spacing`` (m, here at
     PEER_A scale) GAP d from the walls: SPlisHSPlasH's denseMode 0 places particles from the block's corner
     plus one diameter, so the block runs from (GAP - 1) d to (n + GAP) d.
@@ -194,17 +198,18 @@ def race_scene(dim: int, counts: list[int], spacing: float, cfl_factor: float, t
                           "enableVTKExport": False, "enablePartioExport": False, "enableStateExport": False,
                           "DFSPH": {"minIterations": 2, "maxIterations": 100, "maxError": 0.01,
                                     "maxIterationsV": 100, "maxErrorV": 0.1, "enableDivergenceSolver": True}},
-        "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 0}],
+        "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 1 if viscosity > 0 else 0,
+                       "viscosity": viscosity, "viscosityBoundary": 0.0}],
         "RigidBodies": [body],
         "FluidBlocks": [{"denseMode": 0, "start": block_lower, "end": block_upper}],
     }
-    path = scene_dir / f"scene-cfl{cfl_factor:g}.json"
+    path = scene_dir / f"scene-cfl{cfl_factor:g}-nu{viscosity:g}.json"
     path.write_text(json.dumps(cfg, indent=1))
     return path
 
 
 def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: float, scene_dir: Path,
-         out: Path) -> None:
+         out: Path, viscosity: float = 0.0) -> None:
     """One run of the race's scene from rest to ``t_end`` (s): its record, one JSON line.
 
     Every step the time-step callback records the step size and which bound set it (``cfl`` or the
@@ -219,7 +224,7 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
     ``wall_with_first_step_seconds``."""
     import pysplishsplash as sph
 
-    path = race_scene(dim, counts, spacing, cfl_factor, t_end, scene_dir)
+    path = race_scene(dim, counts, spacing, cfl_factor, t_end, scene_dir, viscosity)
     t0 = time.perf_counter()
     base = sph.Exec.SimulatorBase()
     base.init(useGui=False, sceneFile=str(path), outputDir=str(out / "output"))
@@ -232,6 +237,10 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
     record["min_step_bound"], record["max_step_bound"] = bounds
     record["cfl_factor"] = sim.getValueFloat(sph.Simulation.CFL_FACTOR)
     record["n_fluid"] = sim.getFluidModel(0).numActiveParticles()
+    record["viscosity_method"] = sim.getFluidModel(0).getViscosityMethod()  # read back: the scene key took effect
+    if viscosity > 0:
+        visc = sim.getFluidModel(0).getViscosityBase()
+        record["viscosity"] = visc.getValueFloat(sph.Viscosity_Standard.VISCOSITY_COEFFICIENT)
     record["map_cell_spacings"] = MAP_CELL
     box = [9 * PEER_A, 4 * PEER_A] if dim == 2 else [6 * PEER_A, 3 * PEER_A, (counts[2] + 2 * GAP - 1) * spacing]
     next_sample = [0.0]
@@ -277,9 +286,9 @@ def race(dim: int, counts: list[int], spacing: float, cfl_factor: float, t_end: 
 
 
 def main() -> None:
-    if sys.argv[1] == "race":  # race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR
+    if sys.argv[1] == "race":  # race DIM NX,NY[,NZ] SPACING CFL_FACTOR T_END SCENE_DIR OUT_DIR [VISCOSITY]
         race(int(sys.argv[2]), [int(c) for c in sys.argv[3].split(",")], float(sys.argv[4]), float(sys.argv[5]),
-             float(sys.argv[6]), Path(sys.argv[7]), Path(sys.argv[8]))
+             float(sys.argv[6]), Path(sys.argv[7]), Path(sys.argv[8]), float(sys.argv[9]) if len(sys.argv) > 9 else 0.0)
         return
     if sys.argv[1] == "tts":
         time_to_solution(int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]), Path(sys.argv[6]))

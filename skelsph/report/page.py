@@ -241,6 +241,7 @@ def saved_race(path: Path | None = None) -> list[dict]:
 
     record = race.load(path)
     return [{"scene": r["scene"], "threads": r["threads"], "machine": r["machine"],
+             "peer_viscosity": r.get("peer_viscosity", 0.0),
              "map_build": (r.get("map_build") or {}).get("seconds"),
              "map_cached": (r.get("map_build") or {}).get("cached"), **race.summarise(r)}
             for r in (record or {}).get("races", [])]
@@ -271,11 +272,11 @@ def scaling_figure(perf: dict, out: Path) -> Path:
                     label=f"{impl}, {thr} thread{'s' if thr > 1 else ''}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        from skelsph.studies.sweep import _formatter
+        from skelsph.studies.sweep import plain_formatter
 
         for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1, 2 and 5 of each decade
-            axis.set_major_formatter(_formatter())
-            axis.set_minor_formatter(_formatter())
+            axis.set_major_formatter(plain_formatter())
+            axis.set_minor_formatter(plain_formatter())
         ax.set_xlabel("fluid particles")
         ax.set_ylabel("fluid-particle-steps per second")
         ax.set_title(f"{dim}D dam break: throughput against size", fontsize=10)

@@ -82,7 +82,9 @@ def table(record: dict) -> str:
     for race in record["races"]:
         m, s = race["machine"], summarise(race)
         build = (race.get("map_build") or {}).get("seconds")
-        lines += [f"## {race['scene']}, {race['threads']} thread(s)", "",
+        nu = race.get("peer_viscosity", 0.0)
+        lines += [f"## {race['scene']}, {race['threads']} thread(s), "
+                  + (f"peer viscosity {nu:g} m^2/s" if nu else "peer inviscid"), "",
                   f"Machine: {m['cpu']} ({m['cores']} cores); commit {m['commit']}; {m['date']}; numba "
                   f"{m['versions'].get('numba')}, pysplishsplash {m['versions'].get('pysplishsplash')}. The peer's "
                   f"volume map, built in a run of a few steps before the timed runs: {_fmt(build, '.0f')} s "

@@ -67,7 +67,7 @@ def fluid_from_control(case: Case, control) -> np.ndarray:
     count = "threshold": the cells where rho^ >= threshold rho0. count = "fit" (the paper: the RBF decides
     how many fluid particles each skeletal particle carries): sum_i n_i cells, n_i = W_i (sqrt(pi) h_i)^d
     / m (reference.control.rbf), those of highest rho^ (ties broken by the lattice order)."""
-    dx = case["sph"]["spacing"]
+    dx = case.spacing
     lo, hi = control.initial_bounds()
     lo = np.floor(lo / dx) * dx
     hi = np.ceil(hi / dx) * dx
@@ -156,7 +156,7 @@ def memory_limit_bytes() -> int:
 def check_memory(case: Case, refuse: bool = True) -> int:
     """Estimate the particle count from the block and container sizes before allocating; refuse a case
     whose estimated memory exceeds the limit (``refuse``: else only estimate). Returns the estimated count."""
-    dx = case["sph"]["spacing"]
+    dx = case.spacing
     dim = case.dim
     n = len(case["fluid_points"])
     for block in case["fluid_blocks"]:
@@ -211,7 +211,7 @@ def _add_solids(case: Case, fluid: np.ndarray, vel: np.ndarray, dx: float):
 
 
 def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0) -> ParticleState:
-    dx = case["sph"]["spacing"]
+    dx = case.spacing
     dim = case.dim
     rho0 = case["fluid"]["rest_density"]
     rng = np.random.default_rng(case["case"]["seed"])
@@ -287,12 +287,14 @@ def _check_published(case: Case, control) -> None:
                         f"the published method's pressure comes from an equation of state; name another method in {where}")
 
 
-def _make_effects(case: Case, info: SimulationInfo) -> list:
-    """The case's effects, in its order; an effect's refusal becomes a CaseError naming its key."""
+def _make_effects(case: Case, info: SimulationInfo, classes: dict | None = None) -> list:
+    """The case's effects, in its order, each of the variant's class for its type where ``classes`` has
+    one (its compiled twin), else the reference's; an effect's refusal becomes a CaseError naming its key."""
     effects = []
     for e in case["effects"]:
         try:
-            effects.append(EFFECTS[e["type"]]({k: v for k, v in e.items() if k != "type"}, info))
+            cls = (classes or {}).get(e["type"], EFFECTS[e["type"]])
+            effects.append(cls({k: v for k, v in e.items() if k != "type"}, info))
         except EffectParamError as exc:
             raise CaseError(case.file, f"effects.{e['type']}.{exc.key}", exc.value, exc.reason) from None
         except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
@@ -353,8 +355,7 @@ def build(case: Case, variant: str = "reference", fallback: bool = False, fit_ca
                         "step: set time.step = 'fixed' and time.dt, or time.max_dt")
     dim = case.dim
     sph = case["sph"]
-    dx = sph["spacing"]
-    support = sph["support_factor"] * dx
+    dx, support = case.spacing, case.support_radius
     rho0 = case["fluid"]["rest_density"]
     density_kernel = make_kernel(sph["density_kernel"], support, dim)
     mass = rho0 / lattice_sum(density_kernel, dx)
@@ -363,7 +364,7 @@ def build(case: Case, variant: str = "reference", fallback: bool = False, fit_ca
     eos = eos_cls(rest_density=rho0, **eos_params)
     info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
                           density_kernel=sph["density_kernel"], fit_cache=fit_cache)
-    effects = _make_effects(case, info)
+    effects = _make_effects(case, info, impl.effect_classes())
     lacking = impl.missing([e.name for e in effects])
     if lacking and not fallback:
         raise CaseError(case.file, f"effects.{lacking[0]}", lacking[0],

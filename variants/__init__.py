@@ -1,8 +1,7 @@
 """Variants: faster or alternative implementations of the reference physics, and their one registry.
 
-A variant takes the reference's effects, constraints and step context and returns its own
-implementations of them, keyed by the same effect names and built from the same parameters, so case
-files do not change; states stay the reference ParticleState in the reference particle order. The suite
+A variant gives the build its own classes of the reference's effects, constraints and step context,
+keyed by the same effect names and built from the same parameters, so case files do not change; states stay the reference ParticleState in the reference particle order. The suite
 asks this registry for a variant by name (``get_variant``) and never imports a variant's internals.
 
 Variants (``VARIANTS``):
@@ -12,8 +11,8 @@ Variants (``VARIANTS``):
   numba_float32   float32 neighbour search and lists, float64 sums
 
 Adding a variant: a package under variants/ whose ``__init__`` exposes ``missing(effects)``,
-``adapt(effects, info, fallback)``, ``adapt_constraints(constraints)``, ``NumbaStepContext`` (its
-StepContext) and ``COMPILED`` (effect names with a twin), then one line in ``VARIANTS`` below.
+``adapt(effects, info, fallback)``, ``adapt_constraints(constraints)``, ``CONTEXT`` (its StepContext
+class) and ``COMPILED`` ({effect name: its class}), then one line in ``VARIANTS`` below.
 """
 
 from __future__ import annotations
@@ -38,6 +37,10 @@ class Variant(Protocol):
 
     def has_twin(self, effect_name: str) -> bool:
         """True when the variant runs its own code for this effect."""
+
+    def effect_classes(self) -> dict[str, type]:
+        """{effect type: the variant's class for it}: the build makes those effects of these classes (each
+        a subclass of the reference effect: the same parameters and derived constants)."""
 
     def prepare(self, effects: list, constraints: list, info, fallback: bool) -> tuple[list, list, type, dict]:
         """(effects, constraints, StepContext class, {effect name: which code runs it})."""
@@ -76,6 +79,9 @@ class ReferenceVariant:
 
     def has_twin(self, effect_name):
         return True
+
+    def effect_classes(self):
+        return {}
 
     def prepare(self, effects, constraints, info, fallback):
         return effects, constraints, StepContext, {e.name: "reference" for e in effects}
@@ -116,10 +122,13 @@ class CompiledVariant:
     def has_twin(self, effect_name):
         return effect_name in self.module.COMPILED
 
+    def effect_classes(self):
+        return dict(self.module.COMPILED)
+
     def prepare(self, effects, constraints, info, fallback):
         m = self.module
         effects, implementations = m.adapt(effects, info, fallback)
-        return effects, m.adapt_constraints(constraints), m.NumbaStepContext.for_simulation(), implementations
+        return effects, m.adapt_constraints(constraints), m.CONTEXT.for_simulation(), implementations
 
     def stepper_parts(self, stepper):
         return self.module.STEPPER_PARTS.get(stepper, {})

@@ -251,7 +251,7 @@ def test_mueller_viscosity_twin_matches_the_reference(name, kernel):
     from reference.simulation import SimulationInfo
     from reference.context import StepContext
     from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
-    from variants.numba import NumbaStepContext, adapt
+    from variants.numba import COMPILED, NumbaStepContext, adapt
 
     case = load_case(name, tier="coarse")
     sim = build(case)
@@ -259,8 +259,9 @@ def test_mueller_viscosity_twin_matches_the_reference(name, kernel):
         sim.step(case["time"]["end"])
     info = SimulationInfo(dim=case.dim, rest_density=case["fluid"]["rest_density"],
                           support_radius=sim.settings.support_radius, spacing=sim.spacing)
-    ref_effect = ViscosityMueller2003({"kinematic_viscosity": 1e-3, "kernel": kernel}, info)
-    (twin,), impl = adapt([ref_effect], info, fallback=False)
+    params = {"kinematic_viscosity": 1e-3, "kernel": kernel}
+    ref_effect = ViscosityMueller2003(params, info)
+    (twin,), impl = adapt([COMPILED["viscosity_mueller2003"](params, info)], info, fallback=False)
     assert impl == {"viscosity_mueller2003": "numba"}
     a_ref = ref_effect.acceleration(StepContext(sim.state, sim.settings))
     a_var = twin.acceleration(NumbaStepContext(sim.state, sim.settings))
@@ -310,9 +311,9 @@ def test_symmetric_summation_density_equals_the_full_rows(name):
     ctx = NumbaStepContext(sim.state, sim.settings)
     rho = ctx.density  # before the walls' Adami values replace theirs: compare the raw sums
     lists = ctx.lists
-    full = summation_density(*lists.args, sim.state.mass, *kernel_args(ctx.density_kernel))
-    half = summation_density_symmetric(*lists.half_args, ctx.fluid_rows, sim.state.mass,
-                                       *kernel_args(ctx.density_kernel), numba.get_num_threads())
+    full = summation_density(lists.args, sim.state.mass, kernel_args(ctx.density_kernel))
+    half = summation_density_symmetric(lists.half_args, ctx.fluid_rows, sim.state.mass,
+                                       kernel_args(ctx.density_kernel), numba.get_num_threads())
     assert _rel(full, half) <= 1e-13, _rel(full, half)
     assert np.allclose(rho[sim.state.fluid], full[sim.state.fluid], rtol=1e-13, atol=0)
 
@@ -334,9 +335,9 @@ def test_symmetric_colour_field_equals_the_full_rows(name):
     ctx = NumbaStepContext(sim.state, sim.settings)
     st, kernel = sim.state, sim.settings.colour_kernel
     volume = st.mass / ctx.density
-    args = (st.fluid, volume, *kernel_args(kernel), *laplacian_args(kernel)[:2], kernel.dim)
-    full = colour_sums(*ctx.lists.args, *args)
-    half = colour_sums_symmetric(*ctx.lists.half_args, ctx.fluid_rows, *args, numba.get_num_threads())
+    args = (st.fluid, volume, kernel_args(kernel), *laplacian_args(kernel)[:2], kernel.dim)
+    full = colour_sums(ctx.lists.args, *args)
+    half = colour_sums_symmetric(ctx.lists.half_args, ctx.fluid_rows, *args, numba.get_num_threads())
     for a, b in zip(full, half):
         assert np.abs(a).max() > 0
         assert _rel(a, b) <= 1e-12, _rel(a, b)
@@ -382,12 +383,12 @@ def test_fused_pressure_and_viscosity_equal_their_separate_loops(name, overrides
         sim.step(case["time"]["end"])
     pressure = next(e for e in sim.effects if e.name.startswith("pressure"))
     viscosity = next(e for e in sim.effects if e.name.startswith("artificial_viscosity"))
-    assert pressure.fused_with is viscosity and viscosity.fused_with is pressure
+    assert pressure.pair_pass is viscosity.pair_pass is not None
+    assert (pressure.pair_pass.pressure, pressure.pair_pass.viscosity) == (pressure, viscosity)
     ctx = NumbaStepContext(sim.state, sim.settings)
     fused = (pressure.acceleration(ctx), viscosity.acceleration(ctx), ctx.density_rate)
     assert hasattr(ctx, "_stored_gradients")  # the density rate came from the stored gradient factors
-    pressure.fused_with = viscosity.fused_with = None
-    pressure.symmetric = False  # the full-row loop
+    pressure.symmetric = viscosity.symmetric = False  # their full-row loops
     ctx = NumbaStepContext(sim.state, sim.settings)
     separate = (pressure.acceleration(ctx), viscosity.acceleration(ctx), ctx.density_rate)
     assert not hasattr(ctx, "_stored_gradients")
@@ -408,6 +409,7 @@ def test_morris_in_the_pressure_pass_equals_its_own_loop(name, viscosity):
     Müller's Laplacian viscosity in the same slot (the paper's configurations: 2D with the paper's viscosity
     kernel, and 3D with walls and the poly6 kernel, whose Laplacian depends on the dimension)."""
     from variants.numba import NumbaStepContext
+    from variants.numba.pair_pass import PairPass
 
     overrides = {"effects.viscosity_mueller2003.kernel": "poly6"} if name == "hand_liquid_3d_paper" else {}
     case = load_case(name, tier="coarse", overrides=overrides)
@@ -416,11 +418,11 @@ def test_morris_in_the_pressure_pass_equals_its_own_loop(name, viscosity):
         sim.step(case["time"]["end"])
     pressure = next(e for e in sim.effects if e.name.startswith("pressure"))
     morris = sim.effect(viscosity)
-    assert pressure.morris_with is morris and morris.fused_pressure is pressure
+    shared = pressure.pair_pass
+    assert shared is morris.pair_pass and (shared.pressure, shared.laplace) == (pressure, morris)
     ctx = NumbaStepContext(sim.state, sim.settings)
     fused = (morris.acceleration(ctx), pressure.acceleration(ctx))  # Morris first: either may start the pass
-    assert len(ctx._fused_pressure_viscosity) == 1
-    pressure.morris_with = morris.fused_pressure = None
+    pressure.pair_pass, morris.pair_pass = PairPass(pressure=pressure), PairPass(laplace=morris)  # one pass each
     ctx = NumbaStepContext(sim.state, sim.settings)
     separate = (morris.acceleration(ctx), pressure.acceleration(ctx))
     assert np.abs(separate[0]).max() > 0

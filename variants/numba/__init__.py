@@ -1,10 +1,12 @@
 """The numba variant: compiled neighbour search, density and pairwise forces, keyed by the reference's
 effect names, taking and returning the reference ParticleState in the reference order.
 
-``adapt(effects, fallback)`` swaps each reference effect for its compiled twin. An effect without one
-(surface tension, skeletal control, particle shifting, heat conduction, ...) refuses the case with a
-message naming it, unless ``fallback`` is set: then the reference implementation runs it (on the numba
-neighbour lists) and ``implementations`` records which code ran each effect. The Adami 2012 wall
+The build makes each effect of its compiled class where ``COMPILED`` has one (a subclass of the
+reference effect: the same parameters and constants, its own loops); ``adapt(effects, info, fallback)``
+warms them and gives the pair-term effects their shared pass (pair_pass.py). An effect without a
+compiled class (heat conduction, ...) refuses the case with a message naming it, unless ``fallback`` is
+set: then the reference implementation runs it (on the numba neighbour lists) and ``implementations``
+records which code ran each effect. The Adami 2012 wall
 fields and the domain box are compiled too (``adapt_constraints``); the EOS and the integrators are the
 reference's in every variant. The DFSPH solver (reference.steppers.dfsph) is the reference's too, but its Jacobi
 loop runs compiled (``dfsph.py``; ``STEPPER_PARTS`` hands it to the stepper through the Variant
@@ -21,5 +23,7 @@ from .effects import COMPILED, PAIRLESS
 
 from .steppers import STEPPER_PARTS
 
-__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
+CONTEXT = NumbaStepContext  # the step context class the Variant protocol asks for (variants/__init__.py)
+
+__all__ = ["CONTEXT", "NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
            "STEPPER_PARTS"]

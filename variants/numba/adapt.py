@@ -1,9 +1,10 @@
-"""Swap reference effects for their compiled twins (see the package doc)."""
+"""The compiled effects of a case made ready to run: warmed, and their pair passes shared (see the package doc)."""
 
 from __future__ import annotations
 
 from .effects import (COMPILED, FUSABLE_PRESSURE, PAIRLESS, ArtificialViscosityMonaghan1992Numba, ViscosityMorris1997Numba,
                       ViscosityMueller2003Numba)
+from .pair_pass import PairPass
 
 
 def missing(effects) -> list[str]:
@@ -16,23 +17,34 @@ def missing_types(names: list[str]) -> list[str]:
 
 
 def adapt(effects, info, fallback: bool) -> tuple[list, dict[str, str]]:
-    """(effects for the variant, {effect name: 'numba' | 'reference'})."""
-    out, impl = [], {}
-    for e in effects:
-        if e.name in COMPILED:
-            twin = COMPILED[e.name].__new__(COMPILED[e.name])
-            twin.__dict__.update(e.__dict__)  # same parameters, same derived constants
-            twin.warm(info.dim)
-            out.append(twin)
-            impl[e.name] = getattr(twin, "implementation", "numba")  # what runs: numba, or numba + reference parts
+    """(effects for the variant, {effect name: which code runs it}): the build made the effects this
+    variant compiles of its classes (``COMPILED``, via the Variant protocol's ``effect_classes``); here they
+    are warmed (compiled before the first step) and the pair-term effects given their pair passes."""
+    out, impl = list(effects), {}
+    for e in out:
+        if isinstance(e, tuple(COMPILED.values())):
+            e.warm(info.dim)
+            impl[e.name] = getattr(e, "implementation", "numba")  # what runs: numba, or numba + reference parts
         else:
-            out.append(e)
             impl[e.name] = "shared (no neighbour sums)" if e.name in PAIRLESS else "reference"
-    pressure = [e for e in out if isinstance(e, FUSABLE_PRESSURE)]
-    viscosity = [e for e in out if isinstance(e, ArtificialViscosityMonaghan1992Numba)]
-    if len(pressure) == 1 and len(viscosity) == 1:  # one pass over the pairs for both
-        pressure[0].fused_with, viscosity[0].fused_with = viscosity[0], pressure[0]
-    morris = [e for e in out if isinstance(e, (ViscosityMorris1997Numba, ViscosityMueller2003Numba))]
-    if len(pressure) == 1 and len(morris) == 1:  # the Morris (or Müller) viscosity in the same pass
-        pressure[0].morris_with, morris[0].fused_pressure = morris[0], pressure[0]
+    _share_pair_passes(out)
     return out, impl
+
+
+def _share_pair_passes(effects) -> None:
+    """Give the pair-term effects their passes (pair_pass.PairPass): the case's one pressure effect, its
+    artificial viscosity (where it has that pressure: alone the viscosity keeps its full-row loop) and its
+    one Morris or Müller viscosity share one pass; a pressure effect beside another has a pass of its own."""
+    pressure = [e for e in effects if isinstance(e, FUSABLE_PRESSURE)]
+    viscosity = [e for e in effects if isinstance(e, ArtificialViscosityMonaghan1992Numba)]
+    laplace = [e for e in effects if isinstance(e, (ViscosityMorris1997Numba, ViscosityMueller2003Numba))]
+    one_pressure = pressure[0] if len(pressure) == 1 else None
+    shared = PairPass(pressure=one_pressure,
+                      viscosity=viscosity[0] if len(viscosity) == 1 and one_pressure is not None else None,
+                      laplace=laplace[0] if len(laplace) == 1 else None)
+    for e in (shared.pressure, shared.viscosity, shared.laplace):
+        if e is not None:
+            e.pair_pass = shared
+    for e in pressure:
+        if e.pair_pass is None:
+            e.pair_pass = PairPass(pressure=e)

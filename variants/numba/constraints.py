@@ -45,8 +45,8 @@ def adapt_constraints(constraints: list) -> list:
     out = []
     for c in constraints:
         if type(c) is DomainBox:
-            twin = DomainBoxNumba.__new__(DomainBoxNumba)
-            twin.__dict__.update(c.__dict__)
+            twin = DomainBoxNumba(c.lower, c.upper, c.periodic)
+            twin.left = c.left  # the particles that left so far (a resumed run's)
             c = twin
         out.append(c)
     return out

@@ -26,30 +26,34 @@ from .neighbours import CSR, PairLists, VerletLists, pair_offset, sum_thread_cop
 
 
 @njit_parallel
-def summation_density(offsets, nbr, x, wrap, length, support2, mass, kid, k, H):
+def summation_density(lists, mass, kernel):
     """rho_i = m_i W(0) + sum_j m_j W(|r_ij|) (paper eq. 7, Müller 2003 eq. 3), kg/m^3."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n = len(offsets) - 1
     rho = np.empty(n)
-    w0 = value(kid, k, H, 0.0)
+    w0 = value(kid, norm, support, 0.0)
     for i in prange(n):
         s = mass[i] * w0
         for q in range(offsets[i], offsets[i + 1]):
             j = nbr[q]
             d2 = pair_offset(x, i, j, wrap, length)[3]
             if d2 < support2:
-                s += mass[j] * value(kid, k, H, np.sqrt(d2))
+                s += mass[j] * value(kid, norm, support, np.sqrt(d2))
         rho[i] = s
     return rho
 
 
 @njit_parallel
-def summation_density_symmetric(offsets, nbr, x, wrap, length, support2, rows, mass, kid, k, H, threads):
+def summation_density_symmetric(lists, rows, mass, kernel, threads):
     """summation_density over the half lists (each pair once, W symmetric): the row i gains m_j W_ij and j
     gains m_i W_ij, j a fluid or a wall particle (a wall's full row holds only its fluid neighbours, each
     in that fluid particle's half row); per-thread copies as in density_rate_symmetric."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n = len(offsets) - 1
     R = np.zeros((threads, n))
-    w0 = value(kid, k, H, 0.0)
+    w0 = value(kid, norm, support, 0.0)
     for t in prange(threads):
         for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
             i = rows[row]
@@ -58,7 +62,7 @@ def summation_density_symmetric(offsets, nbr, x, wrap, length, support2, rows, m
                 j = nbr[q]
                 d2 = pair_offset(x, i, j, wrap, length)[3]
                 if d2 < support2:
-                    w = value(kid, k, H, np.sqrt(d2))
+                    w = value(kid, norm, support, np.sqrt(d2))
                     s += mass[j] * w
                     R[t, j] += mass[i] * w
             R[t, i] += s
@@ -66,8 +70,10 @@ def summation_density_symmetric(offsets, nbr, x, wrap, length, support2, rows, m
 
 
 @njit_parallel
-def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k, H):
+def density_rate(lists, rows, mass, v, kernel):
     """d rho_i / dt = sum_j m_j (v_i - v_j) . grad_i W_ij (Monaghan 1992 eq. 2.8), fluid rows; kg/m^3/s."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     out = np.zeros(n)
     for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
@@ -81,18 +87,20 @@ def density_rate(offsets, nbr, x, wrap, length, support2, rows, mass, v, kid, k,
             dot = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
             if d == 3:
                 dot += (v[i, 2] - v[j, 2]) * r2
-            s += mass[j] * dot * gradient_factor(kid, k, H, np.sqrt(d2))
+            s += mass[j] * dot * gradient_factor(kid, norm, support, np.sqrt(d2))
         out[i] = s
     return out
 
 
 @njit_parallel
-def density_diffusion_rate(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, kid, k, H, coeff, eta2,
-                           hydrostatic):
+def density_diffusion_rate(lists, rows, fluid, mass, rho, kernel, diffusion):
     """Molteni & Colagrossi 2009 density diffusion (reference.context.StepContext.density_diffusion_rate):
     D_i = coeff sum_j V_j (rho_j - rho_i + a . r_ij) (-r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) over fluid
-    j, coeff = 2 delta h c; kg/m^3/s. ``hydrostatic`` a = rho0 g / c^2 (kg/m^4, Fourtakas et al. 2019's
-    correction), or zeros for the plain form."""
+    j, coeff = 2 delta h c; kg/m^3/s. ``diffusion``: (coeff, eta^2, a), a = rho0 g / c^2 (kg/m^4, Fourtakas
+    et al. 2019's hydrostatic correction), or zeros for the plain form."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
+    coeff, eta2, hydrostatic = diffusion
     n, d = len(offsets) - 1, len(length)
     out = np.zeros(n)
     for row in prange(len(rows)):
@@ -106,21 +114,22 @@ def density_diffusion_rate(offsets, nbr, x, wrap, length, support2, rows, fluid,
             if d2 >= support2:
                 continue
             diff = rho[j] - rho[i] + (r0 * hydrostatic[0] + r1 * hydrostatic[1] + (r2 * hydrostatic[2] if d == 3 else 0.0))
-            s += mass[j] / rho[j] * diff * (-gradient_factor(kid, k, H, np.sqrt(d2)) * d2) / (d2 + eta2)
+            s += mass[j] / rho[j] * diff * (-gradient_factor(kid, norm, support, np.sqrt(d2)) * d2) / (d2 + eta2)
         out[i] = coeff * s
     return out
 
 
 @njit_parallel
-def density_rate_symmetric(offsets, nbr, x, wrap, length, rows, fluid, mass, v, gradients, threads, rho, coeff,
-                           eta2, hydrostatic):
+def density_rate_symmetric(lists, rows, fluid, mass, v, rho, gradients, diffusion, threads):
     """density_rate over the half lists with the force pass's gradient factors (one per half-list
     candidate, 0 beyond the support): each fluid-fluid pair once, the term (v_i - v_j) . grad W_ij being
     the same for i and j (both differences change sign); per-thread copies as in
-    effects._pressure_and_viscosity_symmetric. ``coeff`` > 0 adds density_diffusion_rate in the same pass
+    pair_pass.pair_pass. ``coeff`` > 0 adds density_diffusion_rate in the same pass
     (coeff = 2 delta h c, eta2 = eta^2, ``hydrostatic`` a as there): its pair factor psi = (rho_j - rho_i +
     a . r_ij) (-r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) changes sign with i <-> j, so i gains V_j psi and j
-    loses V_i psi (fluid pairs only)."""
+    loses V_i psi (fluid pairs only). ``lists``: PairLists.half_args; ``diffusion``: (coeff, eta2, a)."""
+    offsets, nbr, x, wrap, length, _ = lists
+    coeff, eta2, hydrostatic = diffusion
     n, d = len(offsets) - 1, len(length)
     R = np.zeros((threads, n))
     diffuse = coeff > 0.0
@@ -150,9 +159,11 @@ def density_rate_symmetric(offsets, nbr, x, wrap, length, rows, fluid, mass, v, 
 
 
 @njit_parallel
-def adami_wall_sums(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, p, v, g, kid, k, H):
+def adami_wall_sums(lists, walls, fluid, rho, p, v, g, kernel):
     """Per wall particle w, over its fluid neighbours f (Adami 2012 eqs. 22, 27):
     sum W, sum p_f W + rho_f (g . r_wf) W, and sum v_f W."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     sum_w = np.zeros(n)
     sum_p = np.zeros(n)
@@ -166,7 +177,7 @@ def adami_wall_sums(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, 
             r0, r1, r2, d2 = pair_offset(x, w, f, wrap, length)
             if d2 >= support2:
                 continue
-            W = value(kid, k, H, np.sqrt(d2))
+            W = value(kid, norm, support, np.sqrt(d2))
             g_dot_r = r0 * g[0] + r1 * g[1]
             if d == 3:
                 g_dot_r += r2 * g[2]
@@ -178,15 +189,17 @@ def adami_wall_sums(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, 
 
 
 @njit_parallel
-def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, H, lid, kl, dim):
+def colour_sums(lists, fluid, volume, kernel, lid, laplacian_norm, dim):
     """Müller 2003 §3.3 over fluid neighbours j (V_j = m_j / rho_j): c_i = sum_j V_j W_ij (+ own term for
     fluid i), n_i = sum_j V_j grad W_ij, lap_i = sum_j V_j lap W_ij (+ own term); as reference.context."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     c = np.zeros(n)
     normal = np.zeros((n, d))
     lap = np.zeros(n)
-    w0 = value(kid, k, H, 0.0)
-    l0 = laplacian(lid, kl, H, dim, 0.0)
+    w0 = value(kid, norm, support, 0.0)
+    l0 = laplacian(lid, laplacian_norm, support, dim, 0.0)
     for i in prange(n):
         sc, sl, n0, n1, n2 = 0.0, 0.0, 0.0, 0.0, 0.0
         for q in range(offsets[i], offsets[i + 1]):
@@ -197,12 +210,12 @@ def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, 
             if d2 >= support2:
                 continue
             r = np.sqrt(d2)
-            sc += volume[j] * value(kid, k, H, r)
-            g = volume[j] * gradient_factor(kid, k, H, r)
+            sc += volume[j] * value(kid, norm, support, r)
+            g = volume[j] * gradient_factor(kid, norm, support, r)
             n0 += g * r0
             n1 += g * r1
             n2 += g * r2
-            sl += volume[j] * laplacian(lid, kl, H, dim, r)
+            sl += volume[j] * laplacian(lid, laplacian_norm, support, dim, r)
         if fluid[i]:
             sc += volume[i] * w0
             sl += volume[i] * l0
@@ -216,12 +229,13 @@ def colour_sums(offsets, nbr, x, wrap, length, support2, fluid, volume, kid, k, 
 
 
 @njit_parallel
-def colour_sums_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, volume, kid, k, H, lid, kl, dim,
-                          threads):
+def colour_sums_symmetric(lists, rows, fluid, volume, kernel, lid, laplacian_norm, dim, threads):
     """colour_sums over the half lists, each pair once: W and lap W are symmetric and grad_j W_ji =
     -grad_i W_ij, so a fluid pair gives i V_j (W, grad, lap) and j V_i (W, -grad, lap); a fluid-wall pair
     gives only the wall V_i (W, -grad, lap) (walls are no one's neighbours in the colour field, and a
     wall's full row holds its fluid neighbours). Per-thread copies as in density_rate_symmetric."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     C = np.zeros((threads, n))
     N = np.zeros((threads, n, d))
@@ -236,9 +250,9 @@ def colour_sums_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, 
                 if d2 >= support2:
                     continue
                 r = np.sqrt(d2)
-                w = value(kid, k, H, r)
-                g = gradient_factor(kid, k, H, r)
-                lw = laplacian(lid, kl, H, dim, r)
+                w = value(kid, norm, support, r)
+                g = gradient_factor(kid, norm, support, r)
+                lw = laplacian(lid, laplacian_norm, support, dim, r)
                 C[t, j] += volume[i] * w
                 Lp[t, j] += volume[i] * lw
                 N[t, j, 0] -= volume[i] * g * r0
@@ -258,8 +272,8 @@ def colour_sums_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, 
             if d == 3:
                 N[t, i, 2] += n2
     own = np.where(fluid, volume, 0.0)  # a fluid particle's own term V_i W(0), V_i lap W(0)
-    return (sum_thread_copies_1d(C, own * value(kid, k, H, 0.0)), sum_thread_copies(N),
-            sum_thread_copies_1d(Lp, own * laplacian(lid, kl, H, dim, 0.0)))
+    return (sum_thread_copies_1d(C, own * value(kid, norm, support, 0.0)), sum_thread_copies(N),
+            sum_thread_copies_1d(Lp, own * laplacian(lid, laplacian_norm, support, dim, 0.0)))
 
 
 @njit_parallel
@@ -365,9 +379,9 @@ class NumbaStepContext(StepContext):
         kernel = self.settings.colour_kernel
         volume = st.mass / self.density
         if self.symmetric_density:
-            return colour_sums_symmetric(*self.lists.half_args, self.fluid_rows, st.fluid, volume, *kernel_args(kernel),
+            return colour_sums_symmetric(self.lists.half_args, self.fluid_rows, st.fluid, volume, kernel_args(kernel),
                                          *laplacian_args(kernel)[:2], kernel.dim, numba.get_num_threads())
-        return colour_sums(*self.lists.args, st.fluid, volume, *kernel_args(kernel),
+        return colour_sums(self.lists.args, st.fluid, volume, kernel_args(kernel),
                            *laplacian_args(kernel)[:2], kernel.dim)
 
     @cached_property
@@ -379,18 +393,18 @@ class NumbaStepContext(StepContext):
         elif "dfsph_density" in self.__dict__:  # the same sum, already made by the DFSPH solver this step
             rho = self.dfsph_density.copy()
         elif self.symmetric_density:
-            rho = summation_density_symmetric(*self.lists.half_args, self.fluid_rows, st.mass,
-                                              *kernel_args(self.density_kernel), numba.get_num_threads())
+            rho = summation_density_symmetric(self.lists.half_args, self.fluid_rows, st.mass,
+                                              kernel_args(self.density_kernel), numba.get_num_threads())
         else:
-            rho = summation_density(*self.lists.args, st.mass, *kernel_args(self.density_kernel))
+            rho = summation_density(self.lists.args, st.mass, kernel_args(self.density_kernel))
         p = self.eos.pressure(rho)
         b = self.settings.boundary
         if b is not None and not np.all(st.fluid):
             if type(b) is not BoundaryAdami2012:
                 return b.wall_pressure_density(self, rho, p)
             g = np.asarray(b.body_acceleration(st.time), dtype=np.float64)
-            sum_w, sum_p, sum_v = adami_wall_sums(*self.lists.args, np.flatnonzero(~st.fluid), st.fluid, rho, p,
-                                                  st.velocity, g, *kernel_args(self.density_kernel))
+            sum_w, sum_p, sum_v = adami_wall_sums(self.lists.args, np.flatnonzero(~st.fluid), st.fluid, rho, p,
+                                                  st.velocity, g, kernel_args(self.density_kernel))
             self._wall_sums = (sum_w, sum_v)
             wall = ~st.fluid
             has = wall & (sum_w > 0.0)
@@ -418,24 +432,23 @@ class NumbaStepContext(StepContext):
         self._mark("density_rate")
         st = self.state
         delta = self.settings.density_diffusion
-        h = self.settings.smoothing_length
-        coeff, eta2 = 2.0 * delta * h * float(self.eos.sound_speed), (0.1 * h) ** 2  # reference: eta = 0.1 h
+        smoothing_length = self.settings.smoothing_length
+        coeff = 2.0 * delta * smoothing_length * float(self.eos.sound_speed)
+        eta2 = (0.1 * smoothing_length) ** 2  # reference: eta = 0.1 h
         hydrostatic = np.zeros(3)  # a = rho0 g / c^2 of the hydrostatic correction (zeros: the plain form)
         gravity = self.settings.density_diffusion_gravity
         if gravity is not None:
             g = gravity(st.time)
             hydrostatic[:len(g)] = self.eos.rest_density * g / float(self.eos.sound_speed) ** 2
         if hasattr(self, "_stored_gradients"):  # filled by the (half-list) force pass of this context
-            offsets, j, x, wrap, length, _ = self.lists.half_args
-            # the diffusion in the same pass (coeff 0: none)
-            return density_rate_symmetric(offsets, j, x, wrap, length, self.fluid_rows, st.fluid, st.mass,
-                                          st.velocity, self._stored_gradients, numba.get_num_threads(),
-                                          st.density, coeff if delta > 0.0 else 0.0, eta2, hydrostatic)
-        rate = density_rate(*self.lists.args, self.fluid_rows, st.mass, st.velocity,
-                            *kernel_args(self.density_kernel))
+            diffusion = (coeff if delta > 0.0 else 0.0, eta2, hydrostatic)  # in the same pass (coeff 0: none)
+            return density_rate_symmetric(self.lists.half_args, self.fluid_rows, st.fluid, st.mass, st.velocity,
+                                          st.density, self._stored_gradients, diffusion, numba.get_num_threads())
+        rate = density_rate(self.lists.args, self.fluid_rows, st.mass, st.velocity,
+                            kernel_args(self.density_kernel))
         if delta > 0.0:
-            rate = rate + density_diffusion_rate(*self.lists.args, self.fluid_rows, st.fluid, st.mass, st.density,
-                                                 *kernel_args(self.density_kernel), coeff, eta2, hydrostatic)
+            rate = rate + density_diffusion_rate(self.lists.args, self.fluid_rows, st.fluid, st.mass, st.density,
+                                                 kernel_args(self.density_kernel), (coeff, eta2, hydrostatic))
         return rate
 
     @cached_property
@@ -462,7 +475,7 @@ class NumbaStepContext(StepContext):
     def _dfsph_setup(self):
         """rho, the factor sums and the stored pairs of this step in one compiled pass (``dfsph.setup``)."""
         st = self.state
-        return setup(*self.lists.args, st.fluid, st.mass, *kernel_args(self.density_kernel))
+        return setup(self.lists.args, st.fluid, st.mass, kernel_args(self.density_kernel))
 
     @cached_property
     def dfsph_density(self):
@@ -480,7 +493,7 @@ class NumbaStepContext(StepContext):
         off, end, nbr, _ = self.dfsph_pairs
         _, _, x, wrap, length, _ = self.lists.args
         return linear_fit_weights(off, end, nbr, x, wrap, length, self.fluid_rows, self.state.fluid,
-                                  *kernel_args(self.density_kernel), MAX_CONDITION)
+                                  kernel_args(self.density_kernel), MAX_CONDITION)
 
     def apply_linear_fit(self, f):
         """reference.context.linear_fit @ f, compiled."""
@@ -524,7 +537,8 @@ class NumbaStepContext(StepContext):
         x_args = self.lists.args
         wall_rows = np.flatnonzero(~fluid) if walls else np.zeros(0, np.int64)
         gravity = np.asarray(b.body_acceleration(st.time) if (walls and body_force) else np.zeros(st.dim), dtype=np.float64)
-        w_off, w_f, w_w, w_c, w_total = wall_weights(*x_args, wall_rows, fluid, rho, gravity, *kernel_args(self.density_kernel))
+        w_off, w_f, w_w, w_c, w_total = wall_weights(x_args, wall_rows, fluid, rho, gravity,
+                                                     kernel_args(self.density_kernel))
         density = kind == "density"
         scale = dt**2 if density else dt
         n_fluid = max(int(fluid.sum()), 1)
@@ -532,11 +546,12 @@ class NumbaStepContext(StepContext):
         v0 = np.ascontiguousarray(st.velocity, dtype=np.float64).copy()
         alpha, mass, rho0 = solver.alpha, st.mass, solver.rest_density
         uniform = bool(len(mass)) and bool(np.all(mass == mass[0]))
+        pairs = (off, end, nbr, g, mass, uniform)
+        wall_terms = (wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2)
         iterations = 0
         while True:
-            v = (jacobi_velocity(kappa, rho, rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2, off, end, nbr, g,
-                                 mass, uniform, v0, dt) if np.any(kappa) else v0)
-            source, err = residual(off, end, nbr, g, mass, uniform, v, rows, rho, kappa, dt, rho0, scale, density)
+            v = jacobi_velocity(kappa, rho, rows, wall_terms, pairs, v0, dt) if np.any(kappa) else v0
+            source, err = residual(pairs, v, rows, rho, kappa, dt, rho0, scale, density)
             if density and solver.source_filter == "linear_fit":  # as the reference: the fitted source and its error
                 source = self.apply_linear_fit(source)
                 e = source * scale

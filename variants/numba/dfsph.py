@@ -32,7 +32,7 @@ from .neighbours import pair_offset
 
 
 @njit_parallel
-def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
+def setup(lists, fluid, mass, kernel):
     """The step's set-up sums in one pass over the candidates (each loop before it computed r_ij, |r_ij| and
     a kernel again: four passes, a sixth of a step in 3D at 30k particles):
 
@@ -44,6 +44,8 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
 
     Each sum is taken in the order and with the operations of the loop it replaces, so the values are the
     same to the bit. Returns rho, denominator, neighbours, end, j, grad W."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     rho = np.empty(n)
     denominator = np.zeros(n)
@@ -51,7 +53,7 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
     end = np.empty(n, np.int64)
     out_j = np.empty(len(nbr), np.int64)
     out_g = np.empty((len(nbr), d))
-    w0 = value(kid, k, H, 0.0)
+    w0 = value(kid, norm, support, 0.0)
     walls = np.flatnonzero(~fluid)
     for r in prange(len(walls)):  # the wall rows' density (their rows hold fluid candidates only)
         i = walls[r]
@@ -59,7 +61,7 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
         for q in range(offsets[i], offsets[i + 1]):
             d2 = pair_offset(x, i, nbr[q], wrap, length)[3]
             if d2 < support2:
-                s += mass[nbr[q]] * value(kid, k, H, np.sqrt(d2))
+                s += mass[nbr[q]] * value(kid, norm, support, np.sqrt(d2))
         rho[i] = s
         end[i] = offsets[i]
     rows = np.flatnonzero(fluid)  # a loop of their own: the threads share them evenly (walls cost less)
@@ -74,8 +76,8 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
             if d2 >= support2:
                 continue
             rr = np.sqrt(d2)
-            s += mass[j] * value(kid, k, H, rr)
-            gf = gradient_factor(kid, k, H, rr)
+            s += mass[j] * value(kid, norm, support, rr)
+            gf = gradient_factor(kid, norm, support, rr)
             f = mass[j] * gf
             a0, a1, a2 = f * r0, f * r1, f * r2
             g0 += a0
@@ -100,9 +102,11 @@ def setup(offsets, nbr, x, wrap, length, support2, fluid, mass, kid, k, H):
 
 
 @njit_parallel
-def wall_weights(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, gravity, kid, k, H):
+def wall_weights(lists, walls, fluid, rho, gravity, kernel):
     """Per wall row w, its fluid neighbours f within the support (as context.adami_wall_sums visits
     them): (offsets, f, W_wf, rho_f (g . r_wf) W_wf), and sum_f W_wf. ``gravity`` 0: no body-force term."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, norm, support = kernel
     n, d = len(offsets) - 1, len(length)
     counts = np.zeros(n, np.int64)
     for r in prange(len(walls)):
@@ -132,7 +136,7 @@ def wall_weights(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, gra
             r0, r1, r2, d2 = pair_offset(x, w, f, wrap, length)
             if d2 >= support2:
                 continue
-            W = value(kid, k, H, np.sqrt(d2))
+            W = value(kid, norm, support, np.sqrt(d2))
             g_dot_r = r0 * gravity[0] + r1 * gravity[1]
             if d == 3:
                 g_dot_r += r2 * gravity[2]
@@ -145,10 +149,13 @@ def wall_weights(offsets, nbr, x, wrap, length, support2, walls, fluid, rho, gra
 
 
 @njit_parallel
-def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_total, rho0_squared,
-                    off, end, nbr, g, mass, uniform, v0, dt):
+def jacobi_velocity(kappa, rho, fluid_rows, walls, pairs, v0, dt):
     """v = v0 + dt a^p(kappa) (m/s): the fluid's k = kappa / rho, the walls' from their extrapolated
-    pressure, then the symmetric pressure acceleration on the fluid rows (walls keep v0)."""
+    pressure, then the symmetric pressure acceleration on the fluid rows (walls keep v0). ``walls``: (wall
+    rows, then wall_weights' five arrays, rho0^2); ``pairs``: the stored pairs (offsets, end, j, grad W,
+    mass, uniform: all masses equal)."""
+    wall_rows, w_off, w_f, w_w, w_c, w_total, rho0_squared = walls
+    off, end, nbr, g, mass, uniform = pairs
     n, d = len(kappa), v0.shape[1]
     k = np.zeros(n)
     for r in prange(len(fluid_rows)):
@@ -182,10 +189,12 @@ def jacobi_velocity(kappa, rho, fluid_rows, wall_rows, w_off, w_f, w_w, w_c, w_t
 
 
 @njit_parallel
-def residual(off, end, nbr, g, mass, uniform, v, fluid_rows, rho, kappa, dt, rest_density, source_scale, density):
+def residual(pairs, v, fluid_rows, rho, kappa, dt, rest_density, source_scale, density):
     """(source, error) per particle: the density residual (``density``: e = rho* - rho0 with rho* = rho +
-    dt D rho / Dt) or the divergence one (e = D rho / Dt), source e / source_scale (dt^2 or dt); error = |e| where kappa > 0, else max(e, 0) (reference
-    .dfsph.complementarity_error before its mean). Walls: 0."""
+    dt D rho / Dt) or the divergence one (e = D rho / Dt), source e / source_scale (dt^2 or dt); error =
+    |e| where kappa > 0, else max(e, 0) (reference .dfsph.complementarity_error before its mean). Walls:
+    0. ``pairs`` as jacobi_velocity's."""
+    off, end, nbr, g, mass, uniform = pairs
     n, d = len(kappa), v.shape[1]
     source = np.zeros(n)
     error = np.zeros(n)
@@ -216,7 +225,7 @@ def update(kappa, source, alpha, omega, active):
 
 
 @njit_parallel
-def linear_fit_weights(off, end, nbr, x, wrap, length, fluid_rows, fluid, kid, k, H, max_condition):
+def linear_fit_weights(off, end, nbr, x, wrap, length, fluid_rows, fluid, kernel, max_condition):
     """reference.linear_fit.linear_fit_matrix on the stored pairs: per fluid row i, the self weight w_ii
     and, at each of its slots q (off[i]:end[i], the neighbours within the support), w_ij (0 for a wall j).
     A row whose moment matrix M_i is too ill-conditioned keeps its own value (w_ii = 1, the others 0).
@@ -224,8 +233,9 @@ def linear_fit_weights(off, end, nbr, x, wrap, length, fluid_rows, fluid, kid, k
     n, d = len(fluid), len(length)
     self_w = np.zeros(n)
     slot_w = np.zeros(len(nbr))
-    w0 = value(kid, k, H, 0.0)
-    inv_h = 1.0 / H
+    kid, norm, support = kernel
+    w0 = value(kid, norm, support, 0.0)
+    inv_support = 1.0 / support
     for r in prange(len(fluid_rows)):
         i = fluid_rows[r]
         M = np.zeros((d + 1, d + 1))
@@ -236,12 +246,12 @@ def linear_fit_weights(off, end, nbr, x, wrap, length, fluid_rows, fluid, kid, k
             if not fluid[j]:
                 continue
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            w = value(kid, k, H, np.sqrt(d2))
+            w = value(kid, norm, support, np.sqrt(d2))
             p[0] = 1.0
-            p[1] = -r0 * inv_h
-            p[2] = -r1 * inv_h
+            p[1] = -r0 * inv_support
+            p[2] = -r1 * inv_support
             if d == 3:
-                p[3] = -r2 * inv_h
+                p[3] = -r2 * inv_support
             for a in range(d + 1):
                 for b in range(d + 1):
                     M[a, b] += w * p[a] * p[b]
@@ -257,8 +267,8 @@ def linear_fit_weights(off, end, nbr, x, wrap, length, fluid_rows, fluid, kid, k
             if not fluid[j]:
                 continue
             r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            s = y[0] - (r0 * y[1] + r1 * y[2] + (r2 * y[3] if d == 3 else 0.0)) * inv_h
-            slot_w[q] = value(kid, k, H, np.sqrt(d2)) * s
+            s = y[0] - (r0 * y[1] + r1 * y[2] + (r2 * y[3] if d == 3 else 0.0)) * inv_support
+            slot_w[q] = value(kid, norm, support, np.sqrt(d2)) * s
     return self_w, slot_w
 
 

@@ -3,13 +3,11 @@
 Each class subclasses the reference effect (same parameters, same time-step limits, the formulas and
 sources in reference/effects/<name>.py) and replaces only ``acceleration`` by a prange loop over the
 fluid particles' neighbour rows (the Verlet candidates, skipping those beyond the support). Wall rows
-are zero, as in the reference. A case with one pressure effect and the artificial viscosity has both
-computed in one pass over the half lists, each pair once (``_pressure_and_viscosity_symmetric``, linked
-by ``adapt``): the same terms as their separate loops, summed in another order. The Morris viscosity
-joins that pass where the case has one pressure effect (the pair's offset, distance and, with the same
-kernel, gradient factor are computed once for all three), summed term for term as its own half-list loop. A pressure effect alone
-and the Morris and Müller viscosities run over the half lists as well (``symmetric``; False selects the
-full-row loops, which the tests hold the symmetric ones to).
+are zero, as in the reference. The pressure, artificial viscosity and Morris / Müller viscosity effects
+declare their pair terms (``pair_term``) and are summed in one pass over the half lists, each pair once
+(pair_pass.py: ``PairPass``, which ``adapt`` gives the effects of one case): a case's one pressure effect,
+its artificial viscosity where it has that pressure, its Morris or Müller viscosity; the same terms as
+their full-row loops (``symmetric`` False), summed in another order.
 """
 
 from __future__ import annotations
@@ -32,417 +30,87 @@ from reference.effects.viscosity_mueller2003 import ViscosityMueller2003
 from reference.effects.viscosity_morris1997 import ViscosityMorris1997
 
 from .jit import njit, njit_inline, njit_parallel, prange
-from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
-from .neighbours import pair_offset, sum_thread_copies
-
-MONAGHAN, MUELLER = 0, 1
-
-
-@njit_inline
-def _pressure_coefficient(form, p, p_rho2, inv_rho, i, j):
-    """Times -m_j grad W_ij, the pressure acceleration of the pair; Pa m^6/kg^2."""
-    if form == MONAGHAN:  # Monaghan 1992 eq. 3.3: p_i / rho_i^2 + p_j / rho_j^2
-        return p_rho2[i] + p_rho2[j]
-    return 0.5 * (p[i] + p[j]) * inv_rho[i] * inv_rho[j]  # Müller 2003 eq. 10 / rho_i: (p_i + p_j) / (2 rho_i rho_j)
+from .kernels import gradient_factor, kernel_args, laplacian_args, value
+from .neighbours import pair_offset
+from .pair_pass import (MONAGHAN, MORRIS, MUELLER, MUELLER_LAPLACIAN, PairPass, morris_rows, mueller_viscosity_rows,
+                        particles, pressure_rows, store_row, viscosity_rows)
 
 
-@njit_inline
-def _viscosity_coefficient(vr, d2, rho_i, rho_j, h, alpha, beta, c, guard):
-    """Pi_ij of an approaching pair (v_ij . r_ij = vr < 0; Monaghan 1992 eqs. 4.1-4.2), m^5/(kg s^2):
-    with mu = h vr / D, D = |r|^2 + 0.01 h^2, Pi = (-alpha c mu + beta mu^2) / rho_bar, written over one
-    division, h vr (beta h vr - alpha c D) / (D^2 rho_bar) (a division costs as much as the rest)."""
-    hvr = h * vr
-    D = d2 + guard * h * h
-    return hvr * (beta * hvr - alpha * c * D) / (D * D * (0.5 * (rho_i + rho_j)))
+def _viscous_velocity(ctx) -> np.ndarray:
+    return np.ascontiguousarray(ctx.viscous_velocity)  # the walls' no-slip values where the case has them
 
 
-@njit_parallel
-def _pressure(offsets, nbr, x, wrap, length, support2, rows, mass, rho, p, form, kid, k, H):
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
-    p_rho2 = p / rho**2  # once per particle rather than per pair
-    inv_rho = 1.0 / rho
-    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2:
-                continue
-            f = -mass[j] * _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * gradient_factor(kid, k, H, np.sqrt(d2))
-            a0 += f * r0
-            a1 += f * r1
-            a2 += f * r2
-        _store(a, i, a0, a1, a2)
-    return a
+class _PairEffect:
+    """A compiled effect whose acceleration is one pair term (pair_pass.py): summed in the case's
+    ``PairPass`` where ``adapt`` gave it one and ``symmetric`` holds, else by its own full-row loop."""
 
-
-@njit_inline
-def _morris_coefficient(mu, r0, r1, r2, d2, g, rho_i, rho_j, guard, h):
-    """2 mu (r_ij . grad_i W_ij) / (rho_i rho_j (|r_ij|^2 + guard h^2)) of reference.effects.viscosity_morris1997
-    (grad_i W_ij = g r_ij): the pair factor of both Morris half-list sums."""
-    r_dot_grad = r0 * r0 * g + r1 * r1 * g + r2 * r2 * g
-    return 2.0 * mu * r_dot_grad / (rho_i * rho_j * (d2 + guard * h * h))
-
-
-@njit_parallel
-def _pressure_and_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, p, v, form,
-                                      kid, k, H, h, alpha, beta, c, guard, vkid, vk, vH, gradients, threads,
-                                      wall_pairs, viscous, morris, vm, mu, mguard, mkid, mk, mH, mueller, mdim):
-    """_pressure and _artificial_viscosity in one pass over the half lists (``PairLists.half_args``):
-    each fluid-fluid pair is evaluated once and gives both particles their (equal and opposite, Newton's
-    third law) terms, since the pressure coefficient, Pi_ij and the gradient factor are symmetric in i,
-    j; a fluid-wall pair gives only the fluid particle its term. Each thread adds into its own copy of
-    the accelerations (the rows are split into one contiguous share per thread), summed at the end. Half
-    the pair work of the full rows; the sums differ from the separate loops' by rounding only (they
-    arrive in another order). A non-empty ``gradients`` (one slot per half-list candidate) receives each
-    candidate's gradient factor of the pressure kernel (0 beyond the support), for the continuity
-    density rate of the same positions. ``threads``: numba's thread count (an argument: read inside,
-    it would keep the loop out of numba's cache). ``wall_pairs`` false: no viscosity from fluid-wall pairs.
-    ``viscous`` false: the pressure alone (the second array stays 0), the symmetric pass of a case without
-    the artificial viscosity. ``morris`` true adds the Morris viscosity of _morris_symmetric (the third
-    array; its velocity ``vm`` is the context's viscous velocity, with the walls' no-slip values, its pair
-    factor mu, ``mguard`` and kernel ``mkid, mk, mH``), term for term as that loop sums them; with ``mueller``
-    true that third array is Müller's viscosity instead, bit for bit what _mueller_viscosity_symmetric sums
-    (``mkid, mk, mH, mdim``: its kernel's laplacian_args; ``mguard`` unused): that loop adds c (v_j - v_i),
-    this one (-c) (v_i - v_j), and IEEE negation is exact, so each product has the same bits."""
-    n, d = len(offsets) - 1, len(length)
-    A = np.zeros((threads, n, d))
-    B = np.zeros((threads, n, d))
-    C = np.zeros((threads if morris else 1, n if morris else 1, d))
-    p_rho2 = p / rho**2
-    inv_rho = 1.0 / rho
-    same_kernel = vkid == kid and vk == k and vH == H
-    same_morris_kernel = mkid == kid and mk == k and mH == H
-    store = len(gradients) > 0
-    for t in prange(threads):
-        for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
-            i = rows[row]
-            a0, a1, a2 = 0.0, 0.0, 0.0
-            b0, b1, b2 = 0.0, 0.0, 0.0
-            c0, c1, c2 = 0.0, 0.0, 0.0
-            for q in range(offsets[i], offsets[i + 1]):
-                j = nbr[q]
-                r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-                if d2 >= support2:
-                    if store:
-                        gradients[q] = 0.0
-                    continue
-                r = np.sqrt(d2)
-                g = gradient_factor(kid, k, H, r)
-                if store:
-                    gradients[q] = g
-                cg = _pressure_coefficient(form, p, p_rho2, inv_rho, i, j) * g
-                a0 -= mass[j] * cg * r0
-                a1 -= mass[j] * cg * r1
-                a2 -= mass[j] * cg * r2
-                if fluid[j]:
-                    A[t, j, 0] += mass[i] * cg * r0
-                    A[t, j, 1] += mass[i] * cg * r1
-                    if d == 3:
-                        A[t, j, 2] += mass[i] * cg * r2
-                vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
-                if d == 3:
-                    vr += (v[i, 2] - v[j, 2]) * r2
-                if viscous and vr < 0.0 and (wall_pairs or fluid[j]):
-                    gv = g if same_kernel else gradient_factor(vkid, vk, vH, r)
-                    cv = _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gv
-                    b0 -= mass[j] * cv * r0
-                    b1 -= mass[j] * cv * r1
-                    b2 -= mass[j] * cv * r2
-                    if fluid[j]:
-                        B[t, j, 0] += mass[i] * cv * r0
-                        B[t, j, 1] += mass[i] * cv * r1
-                        if d == 3:
-                            B[t, j, 2] += mass[i] * cv * r2
-                if morris:
-                    if mueller:  # Müller 2003 eq. 14 / rho_i; its loop sums + c (v_j - v_i), the same bits
-                        cm = -(mu / (rho[j] * rho[i]) * laplacian(mkid, mk, mH, mdim, r))
-                    else:
-                        gm = g if same_morris_kernel else gradient_factor(mkid, mk, mH, r)
-                        cm = _morris_coefficient(mu, r0, r1, r2, d2, gm, rho[i], rho[j], mguard, h)
-                    w0 = vm[i, 0] - vm[j, 0]
-                    w1 = vm[i, 1] - vm[j, 1]
-                    w2 = vm[i, 2] - vm[j, 2] if d == 3 else 0.0
-                    c0 += mass[j] * cm * w0
-                    c1 += mass[j] * cm * w1
-                    c2 += mass[j] * cm * w2
-                    if fluid[j]:
-                        C[t, j, 0] -= mass[i] * cm * w0
-                        C[t, j, 1] -= mass[i] * cm * w1
-                        if d == 3:
-                            C[t, j, 2] -= mass[i] * cm * w2
-            A[t, i, 0] += a0
-            A[t, i, 1] += a1
-            B[t, i, 0] += b0
-            B[t, i, 1] += b1
-            if d == 3:
-                A[t, i, 2] += a2
-                B[t, i, 2] += b2
-            if morris:
-                C[t, i, 0] += c0
-                C[t, i, 1] += c1
-                if d == 3:
-                    C[t, i, 2] += c2
-    return sum_thread_copies(A), sum_thread_copies(B), sum_thread_copies(C)
-
-
-@njit
-def _store(a, i, a0, a1, a2):
-    a[i, 0] = a0
-    a[i, 1] = a1
-    if a.shape[1] == 3:
-        a[i, 2] = a2
-
-
-@njit_parallel
-def _artificial_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, h, alpha, beta, c, guard,
-                          kid, k, H, fluid, wall_pairs):
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
-    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2 or not (wall_pairs or fluid[j]):
-                continue
-            vr = (v[i, 0] - v[j, 0]) * r0 + (v[i, 1] - v[j, 1]) * r1
-            if d == 3:
-                vr += (v[i, 2] - v[j, 2]) * r2
-            if vr >= 0.0:  # approaching pairs only: Pi_ij = 0 otherwise
-                continue
-            f = -mass[j] * _viscosity_coefficient(vr, d2, rho[i], rho[j], h, alpha, beta, c, guard) * gradient_factor(
-                kid, k, H, np.sqrt(d2))
-            a0 += f * r0
-            a1 += f * r1
-            a2 += f * r2
-        _store(a, i, a0, a1, a2)
-    return a
-
-
-@njit_parallel
-def _morris(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, h, mu, guard, kid, k, H):
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
-    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-            if d2 >= support2:
-                continue
-            g = gradient_factor(kid, k, H, np.sqrt(d2))
-            r_dot_grad = r0 * r0 * g + r1 * r1 * g + r2 * r2 * g
-            coeff = mass[j] * 2.0 * mu * r_dot_grad / (rho[i] * rho[j] * (d2 + guard * h * h))
-            a0 += coeff * (v[i, 0] - v[j, 0])
-            a1 += coeff * (v[i, 1] - v[j, 1])
-            if d == 3:
-                a2 += coeff * (v[i, 2] - v[j, 2])
-        _store(a, i, a0, a1, a2)
-    return a
-
-
-@njit_parallel
-def _morris_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, v, h, mu, guard, kid, k, H,
-                      threads):
-    """_morris over the half lists: the pair factor 2 mu r . grad W / (rho_i rho_j (|r|^2 + guard h^2)) is
-    symmetric, so i gains m_j times it times (v_i - v_j) and a fluid j gains m_i times it times (v_j - v_i);
-    per-thread copies as in _pressure_and_viscosity_symmetric."""
-    n, d = len(offsets) - 1, len(length)
-    A = np.zeros((threads, n, d))
-    for t in prange(threads):
-        for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
-            i = rows[row]
-            a0, a1, a2 = 0.0, 0.0, 0.0
-            for q in range(offsets[i], offsets[i + 1]):
-                j = nbr[q]
-                r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
-                if d2 >= support2:
-                    continue
-                g = gradient_factor(kid, k, H, np.sqrt(d2))
-                c = _morris_coefficient(mu, r0, r1, r2, d2, g, rho[i], rho[j], guard, h)
-                w0 = v[i, 0] - v[j, 0]
-                w1 = v[i, 1] - v[j, 1]
-                w2 = v[i, 2] - v[j, 2] if d == 3 else 0.0
-                a0 += mass[j] * c * w0
-                a1 += mass[j] * c * w1
-                a2 += mass[j] * c * w2
-                if fluid[j]:
-                    A[t, j, 0] -= mass[i] * c * w0
-                    A[t, j, 1] -= mass[i] * c * w1
-                    if d == 3:
-                        A[t, j, 2] -= mass[i] * c * w2
-            A[t, i, 0] += a0
-            A[t, i, 1] += a1
-            if d == 3:
-                A[t, i, 2] += a2
-    return sum_thread_copies(A)
-
-
-@njit_parallel
-def _mueller_viscosity_symmetric(offsets, nbr, x, wrap, length, support2, rows, fluid, mass, rho, v, mu, kid, kl, H,
-                                 dim, threads):
-    """_mueller_viscosity over the half lists: the pair factor mu lap W / (rho_i rho_j) is symmetric, so i
-    gains m_j times it times (v_j - v_i) and a fluid j gains m_i times it times (v_i - v_j)."""
-    n, d = len(offsets) - 1, len(length)
-    A = np.zeros((threads, n, d))
-    for t in prange(threads):
-        for row in range(t * len(rows) // threads, (t + 1) * len(rows) // threads):
-            i = rows[row]
-            a0, a1, a2 = 0.0, 0.0, 0.0
-            for q in range(offsets[i], offsets[i + 1]):
-                j = nbr[q]
-                d2 = pair_offset(x, i, j, wrap, length)[3]
-                if d2 >= support2:
-                    continue
-                c = mu / (rho[j] * rho[i]) * laplacian(kid, kl, H, dim, np.sqrt(d2))
-                w0 = v[j, 0] - v[i, 0]
-                w1 = v[j, 1] - v[i, 1]
-                w2 = v[j, 2] - v[i, 2] if d == 3 else 0.0
-                a0 += mass[j] * c * w0
-                a1 += mass[j] * c * w1
-                a2 += mass[j] * c * w2
-                if fluid[j]:
-                    A[t, j, 0] -= mass[i] * c * w0
-                    A[t, j, 1] -= mass[i] * c * w1
-                    if d == 3:
-                        A[t, j, 2] -= mass[i] * c * w2
-            A[t, i, 0] += a0
-            A[t, i, 1] += a1
-            if d == 3:
-                A[t, i, 2] += a2
-    return sum_thread_copies(A)
-
-
-@njit_parallel
-def _mueller_viscosity(offsets, nbr, x, wrap, length, support2, rows, mass, rho, v, mu, kid, kl, H, dim):
-    """a_i = mu sum_j m_j (v_j - v_i) / (rho_j rho_i) lap W_ij (Müller 2003 eq. 14 / rho_i), fluid rows."""
-    n, d = len(offsets) - 1, len(length)
-    a = np.zeros((n, d))
-    for row in prange(len(rows)):  # fluid rows only: the threads share them evenly (walls would idle one)
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], offsets[i + 1]):
-            j = nbr[q]
-            d2 = pair_offset(x, i, j, wrap, length)[3]
-            if d2 >= support2:
-                continue
-            coeff = mu * mass[j] / (rho[j] * rho[i]) * laplacian(kid, kl, H, dim, np.sqrt(d2))
-            a0 += coeff * (v[j, 0] - v[i, 0])
-            a1 += coeff * (v[j, 1] - v[i, 1])
-            if d == 3:
-                a2 += coeff * (v[j, 2] - v[i, 2])
-        _store(a, i, a0, a1, a2)
-    return a
-
-
-def _fused(ctx, pressure, viscosity=None, morris=None):
-    """(pressure, artificial viscosity, Morris or Müller viscosity) accelerations of one fused pass, computed
-    once per context; ``viscosity`` (the artificial one) and ``morris`` (ViscosityMorris1997Numba or
-    ViscosityMueller2003Numba) may be None (their arrays are then unused)."""
-    cache = ctx.__dict__.setdefault("_fused_pressure_viscosity", {})
-    key = (id(pressure), id(viscosity), id(morris))
-    if key not in cache:
-        st = ctx.state
-        av = (viscosity.alpha, viscosity.beta, float(ctx.eos.sound_speed), AV_GUARD, *kernel_args(viscosity.kernel)) \
-            if viscosity is not None else (0.0, 0.0, 0.0, AV_GUARD, *kernel_args(pressure.kernel))
-        if morris is None:
-            mv = (st.velocity, 0.0, MORRIS_GUARD, *kernel_args(pressure.kernel), False, 0)
-        else:  # (vm, mu, mguard, mkid, mk, mH, mueller, mdim): Müller's Laplacian viscosity or Morris'
-            mueller = isinstance(morris, ViscosityMueller2003Numba)
-            mkid, mk, mH, mdim = laplacian_args(morris.kernel) if mueller else (*kernel_args(morris.kernel), 0)
-            mv = (np.ascontiguousarray(ctx.viscous_velocity), morris.mu, MORRIS_GUARD, mkid, mk, mH, mueller, mdim)
-        cache[key] = _pressure_and_viscosity_symmetric(
-            *ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density, ctx.pressure, st.velocity,
-            pressure.form, *kernel_args(pressure.kernel), ctx.smoothing_length, *av,
-            ctx.gradient_slots(pressure.kernel), numba.get_num_threads(),
-            viscosity.wall_pairs if viscosity is not None else False, viscosity is not None, morris is not None, *mv)
-    return cache[key]
-
-
-def _fused_morris(pressure):
-    """The Morris or Müller viscosity fused into ``pressure``'s pass, or None (not linked, or either runs
-    its full-row loop)."""
-    m = pressure.morris_with
-    return m if m is not None and m.symmetric and pressure.symmetric else None
-
-
-class PressureMonaghan1992Numba(PressureMonaghan1992):
-    form = MONAGHAN
-    fused_with = None  # the artificial viscosity twin of the same case (set by adapt): one pass for both
-    morris_with = None  # the Morris viscosity of the same case (set by adapt): in the same pass
-    symmetric = True  # alone, over the half lists (each pair once); False: the full-row loop (_pressure)
+    slot = ""  # its term in the pass: "pressure", "viscosity" or "laplace"
+    pair_pass: PairPass | None = None  # set by adapt
+    symmetric = True  # False: its full-row loop (the tests hold the pass to it)
 
     def acceleration(self, ctx):
-        if self.fused_with is not None or _fused_morris(self) is not None:
-            a = _fused(ctx, self, self.fused_with, _fused_morris(self))[0]
-        elif self.symmetric:
-            a = _fused(ctx, self)[0]
-        else:
-            st = ctx.state
-            a = _pressure(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, ctx.pressure,
-                          self.form, *kernel_args(self.kernel))
+        if self.symmetric and self.pair_pass is not None:
+            return self.pair_pass.acceleration(ctx, self.slot)
+        return self.full_rows(ctx)
+
+
+class _PressureTerm(_PairEffect):
+    """The pressure acceleration of reference.effects.pressure_monaghan1992 / pressure_mueller2003."""
+
+    slot = "pressure"
+    form = MONAGHAN
+
+    def pair_term(self, ctx) -> tuple:
+        return self.form, kernel_args(self.kernel), ctx.pressure
+
+    def full_rows(self, ctx):
+        return pressure_rows(ctx.lists.args, particles(ctx), self.pair_term(ctx))
+
+    def acceleration(self, ctx):
+        a = _PairEffect.acceleration(self, ctx)
         factor = getattr(self, "lattice_factor", 1.0)  # the reference's lattice_correction (Monaghan form only)
         return a if factor == 1.0 else a / factor
 
 
-class PressureMueller2003Numba(PressureMueller2003):
+class PressureMonaghan1992Numba(_PressureTerm, PressureMonaghan1992):
+    form = MONAGHAN
+
+
+class PressureMueller2003Numba(_PressureTerm, PressureMueller2003):
     form = MUELLER
-    fused_with = None
-    morris_with = None
-    symmetric = True
-    acceleration = PressureMonaghan1992Numba.acceleration
 
 
-class ArtificialViscosityMonaghan1992Numba(ArtificialViscosityMonaghan1992):
-    fused_with = None  # the pressure twin of the same case (set by adapt)
+class ArtificialViscosityMonaghan1992Numba(_PairEffect, ArtificialViscosityMonaghan1992):
+    slot = "viscosity"
 
-    def acceleration(self, ctx):
-        if self.fused_with is not None:
-            return _fused(ctx, self.fused_with, self, _fused_morris(self.fused_with))[1]
-        st = ctx.state
-        return _artificial_viscosity(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, st.velocity,
-                                     ctx.smoothing_length, self.alpha, self.beta, float(ctx.eos.sound_speed), AV_GUARD,
-                                     *kernel_args(self.kernel), st.fluid, self.wall_pairs)
+    def pair_term(self, ctx) -> tuple:
+        return (True, kernel_args(self.kernel), ctx.smoothing_length, self.alpha, self.beta,
+                float(ctx.eos.sound_speed), AV_GUARD, self.wall_pairs)
 
-
-class ViscosityMorris1997Numba(ViscosityMorris1997):
-    symmetric = True  # over the half lists (each pair once); False: the full-row loop (_morris)
-    fused_pressure = None  # the pressure effect of the same case (set by adapt): summed in its pass
-
-    def acceleration(self, ctx):
-        p = self.fused_pressure
-        if p is not None and _fused_morris(p) is self:
-            return _fused(ctx, p, p.fused_with, self)[2]
-        st = ctx.state
-        v = np.ascontiguousarray(ctx.viscous_velocity)
-        if self.symmetric:
-            return _morris_symmetric(*ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density, v,
-                                     ctx.smoothing_length, self.mu, MORRIS_GUARD, *kernel_args(self.kernel),
-                                     numba.get_num_threads())
-        return _morris(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, v, ctx.smoothing_length, self.mu,
-                       MORRIS_GUARD, *kernel_args(self.kernel))
+    def full_rows(self, ctx):
+        return viscosity_rows(ctx.lists.args, particles(ctx), self.pair_term(ctx))
 
 
-class ViscosityMueller2003Numba(ViscosityMueller2003):
-    symmetric = True  # over the half lists (each pair once); False: the full-row loop (_mueller_viscosity)
-    fused_pressure = None  # the pressure effect of the same case (set by adapt): summed in its pass
+class ViscosityMorris1997Numba(_PairEffect, ViscosityMorris1997):
+    slot = "laplace"
 
-    def acceleration(self, ctx):
-        p = self.fused_pressure
-        if p is not None and _fused_morris(p) is self:
-            return _fused(ctx, p, p.fused_with, self)[2]
-        st = ctx.state
-        v = np.ascontiguousarray(ctx.viscous_velocity)
-        if self.symmetric:
-            return _mueller_viscosity_symmetric(*ctx.lists.half_args, ctx.fluid_rows, st.fluid, st.mass, ctx.density,
-                                                v, self.mu, *laplacian_args(self.kernel), numba.get_num_threads())
-        return _mueller_viscosity(*ctx.lists.args, ctx.fluid_rows, st.mass, ctx.density, v, self.mu,
-                                  *laplacian_args(self.kernel))
+    def pair_term(self, ctx) -> tuple:
+        return MORRIS, (*kernel_args(self.kernel), 0), _viscous_velocity(ctx), self.mu, MORRIS_GUARD, ctx.smoothing_length
+
+    def full_rows(self, ctx):
+        return morris_rows(ctx.lists.args, particles(ctx), self.pair_term(ctx))
+
+
+class ViscosityMueller2003Numba(_PairEffect, ViscosityMueller2003):
+    slot = "laplace"
+
+    def pair_term(self, ctx) -> tuple:
+        return (MUELLER_LAPLACIAN, laplacian_args(self.kernel), _viscous_velocity(ctx), self.mu, MORRIS_GUARD,
+                ctx.smoothing_length)
+
+    def full_rows(self, ctx):
+        return mueller_viscosity_rows(ctx.lists.args, particles(ctx), self.pair_term(ctx))
+
 
 
 @njit_inline
@@ -457,12 +125,15 @@ def _power(x, n, whole):
 
 
 @njit_parallel
-def _particle_shift(offsets, nbr, x, wrap, length, support2, rows, volume, kid, k, H, w_dx, tensile_r, tensile_n,
-                    whole_n, scale, cap, velocity, correct):
+def _particle_shift(lists, rows, volume, kernel, tensile, scale, cap, velocity, correct):
     """reference ParticleShiftingSun2017.shift on the fluid rows: grad C_i = sum_j V_j [1 + R (W_ij /
     W(dx))^n] grad_i W_ij (Lind 2012 eq. 8), dr_i = -scale grad C_i capped at ``cap`` (m); with
     ``correct`` the Taylor step u_i += sum_j V_j (u_j - u_i) (grad_i W_ij . dr_i) (Lind 2012 §3.2), every
-    du from the velocities before any is added (as the reference). Returns dr (n, d), m; walls 0."""
+    du from the velocities before any is added (as the reference). ``lists``: PairLists.args; ``kernel``:
+    kernel_args; ``tensile`` (W(dx), R, n, n as a whole number or -1). Returns dr (n, d), m; walls 0."""
+    offsets, nbr, x, wrap, length, support2 = lists
+    kid, kernel_norm, support = kernel
+    w_dx, tensile_r, tensile_n, whole_n = tensile
     n, d = len(offsets) - 1, len(length)
     dr = np.zeros((n, d))
     du = np.zeros((n, d))
@@ -475,8 +146,8 @@ def _particle_shift(offsets, nbr, x, wrap, length, support2, rows, volume, kid, 
             if d2 >= support2:
                 continue
             r = np.sqrt(d2)
-            tensile = tensile_r * _power(value(kid, k, H, r) / w_dx, tensile_n, whole_n)
-            f = volume[j] * (1.0 + tensile) * gradient_factor(kid, k, H, r)
+            tensile = tensile_r * _power(value(kid, kernel_norm, support, r) / w_dx, tensile_n, whole_n)
+            f = volume[j] * (1.0 + tensile) * gradient_factor(kid, kernel_norm, support, r)
             g0 += f * r0
             g1 += f * r1
             g2 += f * r2
@@ -485,7 +156,7 @@ def _particle_shift(offsets, nbr, x, wrap, length, support2, rows, volume, kid, 
         if norm > cap:
             c = cap / norm
             s0, s1, s2 = s0 * c, s1 * c, s2 * c
-        _store(dr, i, s0, s1, s2)
+        store_row(dr, i, s0, s1, s2)
     if correct:
         for row in prange(len(rows)):
             i = rows[row]
@@ -497,12 +168,12 @@ def _particle_shift(offsets, nbr, x, wrap, length, support2, rows, volume, kid, 
                 r0, r1, r2, d2 = pair_offset(x, i, j, wrap, length)
                 if d2 >= support2:
                     continue
-                f = volume[j] * gradient_factor(kid, k, H, np.sqrt(d2)) * (r0 * s0 + r1 * s1 + r2 * s2)
+                f = volume[j] * gradient_factor(kid, kernel_norm, support, np.sqrt(d2)) * (r0 * s0 + r1 * s1 + r2 * s2)
                 a0 += f * (velocity[j, 0] - velocity[i, 0])
                 a1 += f * (velocity[j, 1] - velocity[i, 1])
                 if d == 3:
                     a2 += f * (velocity[j, 2] - velocity[i, 2])
-            _store(du, i, a0, a1, a2)
+            store_row(du, i, a0, a1, a2)
         for row in prange(len(rows)):
             i = rows[row]
             for c in range(d):
@@ -521,8 +192,8 @@ class ParticleShiftingSun2017Numba(ParticleShiftingSun2017):
         v = np.ascontiguousarray(velocity)
         n = float(p["tensile_n"])
         whole = int(n) if n.is_integer() and 0 <= n <= 16 else -1
-        dr = _particle_shift(*ctx.lists.args, ctx.fluid_rows, st.mass / ctx.density, *kernel_args(kernel), w_dx,
-                             float(p["tensile_r"]), n, whole, scale, p["max_shift"] * self.spacing, v,
+        dr = _particle_shift(ctx.lists.args, ctx.fluid_rows, st.mass / ctx.density, kernel_args(kernel),
+                             (w_dx, float(p["tensile_r"]), n, whole), scale, p["max_shift"] * self.spacing, v,
                              bool(p["correct_velocity"]))
         if v is not velocity:
             velocity[...] = v
@@ -642,7 +313,7 @@ def _control_grid(x, rows, hc):
 
 
 @njit_parallel
-def _control_force(xc, vc, hc, peak, scale, rows, x, v, mass, rho, attraction_weight, velocity_weight, threads):
+def _control_force(skeletal, fluid, weights, threads):
     """reference SkeletalControl.acceleration (plain mode) and its control-velocity limit in two passes
     over the (skeletal c, fluid i) pairs with |x_c - x_i| < h_c:
     coverage_c = W(0, h_c) sum_i V_i w^_ci, alpha_c = 1 - min(1, coverage_c); then
@@ -652,7 +323,11 @@ def _control_force(xc, vc, hc, peak, scale, rows, x, v, mass, rho, attraction_we
     c; the forces over contiguous shares of c with equal pair counts, one per thread, each adding into its own copy of
     the accelerations, summed at the end (the same terms as the reference, summed in another order).
     ``threads``: numba's thread count; ``scale``: s_c (``SkeletalControl.scales``). Returns
-    (a, max_i sum_c s_c w^_ci) (the latter for dt <= 1 / (W_v max_i sum_c s_c w^))."""
+    (a, max_i sum_c s_c w^_ci) (the latter for dt <= 1 / (W_v max_i sum_c s_c w^)). ``skeletal``: (x_c, v_c,
+    h_c, W(0, h_c), s_c); ``fluid``: (rows, x, v, mass, rho); ``weights``: (W_a, W_v)."""
+    xc, vc, hc, peak, scale = skeletal
+    rows, x, v, mass, rho = fluid
+    attraction_weight, velocity_weight = weights
     nc, d, n = xc.shape[0], x.shape[1], x.shape[0]
     lower, cell, dims = _control_grid(x, rows, hc)
     start, order = _cell_sort(x, rows, lower, cell, dims)
@@ -785,21 +460,26 @@ class SkeletalControlNumba(SkeletalControl):
     skeletal-fluid distance, as the reference computes them). The detail-preserving mode's filtered
     velocity (scipy's cKDTree) and its forces run the reference's code on the compiled pairs."""
 
+    def __init__(self, params, info):
+        super().__init__(params, info)
+        self.compiled_hands: list[tuple[Hand, _CompiledHand]] = []  # (target, its compiled twin): one per target
+
     def held_shape(self, x, t):
         target, p, blend = super().held_shape(x, t)
         if isinstance(target, Hand):
-            compiled = self.__dict__.setdefault("_compiled_targets", {})  # made once per target, not per step
-            if id(target) not in compiled:
-                compiled[id(target)] = _CompiledHand(target)
-            target = compiled[id(target)]
+            twin = next((c for h, c in self.compiled_hands if h is target), None)
+            if twin is None:
+                twin = _CompiledHand(target)
+                self.compiled_hands.append((target, twin))
+            target = twin
         return target, p, blend
 
     def warm(self, dim: int) -> None:
         """Compile (or load from the cache) the control loops before the run, so that the compilation is
         not counted in the control overhead the validator measures."""
         one = np.zeros((1, dim))
-        _control_force(one, one, np.ones(1), np.ones(1), np.ones(1), np.zeros(1, np.int64), one, one, np.ones(1), np.ones(1),
-                       0.0, 0.0, numba.get_num_threads())
+        _control_force((one, one, np.ones(1), np.ones(1), np.ones(1)), (np.zeros(1, np.int64), one, one, np.ones(1),
+                       np.ones(1)), (0.0, 0.0), numba.get_num_threads())
         self.pairs_within(one, np.ones(1), one)
         _capsules_distance(one, one, np.ones((1, dim)), np.ones(1))
         _rbf_field(one, np.ones(1), np.ones(1), one, FIELD_CUTOFF)
@@ -825,10 +505,10 @@ class SkeletalControlNumba(SkeletalControl):
         xc, vc, hc = self.motion.state(st.time)
         hc = np.ascontiguousarray(hc, dtype=np.float64)
         rows = np.flatnonzero(st.fluid)
-        result = _control_force(np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(vc, dtype=np.float64),
-                                hc, self._poly6_peak(hc), np.ascontiguousarray(self.scales(st.time), dtype=np.float64),
-                                rows, st.position, st.velocity, st.mass,
-                                ctx.density, float(self.W_a), float(self.W_v), numba.get_num_threads())
+        skeletal = (np.ascontiguousarray(xc, dtype=np.float64), np.ascontiguousarray(vc, dtype=np.float64), hc,
+                    self._poly6_peak(hc), np.ascontiguousarray(self.scales(st.time), dtype=np.float64))
+        fluid = (rows, st.position, st.velocity, st.mass, ctx.density)
+        result = _control_force(skeletal, fluid, (float(self.W_a), float(self.W_v)), numba.get_num_threads())
         if self.W_f > 0:
             result[0][rows] += self.shape_force(st.position[rows], st.time)
         if self.W_s > 0:

@@ -15,7 +15,7 @@ from .kernels import kernel_args, value
 
 
 @njit
-def _colour(points, volumes, origin, spacing, shape, kid, k, H):
+def _colour(points, volumes, origin, spacing, shape, kid, norm, support):
     """c at every cell centre origin + (index + 1/2) spacing of a grid of ``shape`` (row-major), 1."""
     n, d = points.shape
     size = 1
@@ -26,9 +26,9 @@ def _colour(points, volumes, origin, spacing, shape, kid, k, H):
     span = np.empty(d, np.int64)
     for j in range(n):
         boxes = 1
-        for m in range(d):  # cells whose centre may lie within H of x_j
-            first = max(int(np.ceil((points[j, m] - H - origin[m]) / spacing - 0.5)), 0)
-            last = min(int(np.floor((points[j, m] + H - origin[m]) / spacing - 0.5)), shape[m] - 1)
+        for m in range(d):  # cells whose centre may lie within support of x_j
+            first = max(int(np.ceil((points[j, m] - support - origin[m]) / spacing - 0.5)), 0)
+            last = min(int(np.floor((points[j, m] + support - origin[m]) / spacing - 0.5)), shape[m] - 1)
             lo[m], span[m] = first, max(last - first + 1, 0)
             boxes *= span[m]
         for b in range(boxes):
@@ -41,15 +41,15 @@ def _colour(points, volumes, origin, spacing, shape, kid, k, H):
                 t = origin[m] + (cell + 0.5) * spacing - points[j, m]
                 r2 += t * t
             r = np.sqrt(r2)
-            if r < H:
-                c[idx] += volumes[j] * value(kid, k, H, r)
+            if r < support:
+                c[idx] += volumes[j] * value(kid, norm, support, r)
     return c
 
 
 def colour_image(points: np.ndarray, volumes: np.ndarray, grid, kernel) -> np.ndarray:
     """reference.control.voxels.colour_image, compiled (same arguments, same boolean image)."""
-    kid, k, H = kernel_args(kernel)
+    kid, norm, support = kernel_args(kernel)
     shape = np.asarray(grid.mask.shape, np.int64)
     c = _colour(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(volumes, dtype=np.float64),
-                np.asarray(grid.origin, np.float64), float(grid.spacing), shape, kid, k, H)
+                np.asarray(grid.origin, np.float64), float(grid.spacing), shape, kid, norm, support)
     return (c >= 0.5).reshape(grid.mask.shape)

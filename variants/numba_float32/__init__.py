@@ -19,5 +19,7 @@ from .context import NumbaStepContext  # noqa: E402
 from .effects import COMPILED, PAIRLESS  # noqa: E402
 from .steppers import STEPPER_PARTS  # noqa: E402
 
-__all__ = ["NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
+CONTEXT = NumbaStepContext  # the step context class the Variant protocol asks for (variants/__init__.py)
+
+__all__ = ["CONTEXT", "NumbaStepContext", "adapt", "adapt_constraints", "missing", "missing_types", "COMPILED", "PAIRLESS",
            "STEPPER_PARTS"]

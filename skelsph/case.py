@@ -13,11 +13,8 @@ A tier (``[tiers.coarse]``) is a named set of overrides applied before the user'
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 import math
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +24,7 @@ from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.integrate import INTEGRATORS
 from reference.params import Param, non_negative, positive
-from skelsph.schema import CaseError, coerce, resolve_table
+from skelsph.schema import Case, CaseError, coerce, resolve_table  # noqa: F401 (Case: part of this API)
 from reference.smoothing_kernels import KERNELS
 
 from skelsph.guard import GUARD_SCHEMA
@@ -160,36 +157,6 @@ TOLERANCE_SCHEMA = {
 
 TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "obstacles", "fluid_blocks", "fluid_points",
              "fluid_from_control", "effects", "pressure_solver", "guard", "validation", "convergence", "tiers")
-
-
-@dataclass
-class Case:
-    """A resolved case: every key present, defaults filled, values checked."""
-
-    name: str
-    file: str
-    tier: str | None
-    data: dict  # the resolved tables (what case.toml in a run directory holds)
-
-    @property
-    def dim(self) -> int:
-        return self.data["case"]["dimension"]
-
-    def __getitem__(self, key):
-        return self.data[key]
-
-    @property
-    def hash(self) -> str:
-        """Hash of the resolved case (the tier tables themselves excluded: only their effect counts)."""
-        resolved = {k: v for k, v in self.data.items() if k != "tiers"}
-        blob = json.dumps(resolved, sort_keys=True, default=str).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
-
-    def effect(self, type_name: str) -> dict | None:
-        for e in self.data["effects"]:
-            if e["type"] == type_name:
-                return e
-        return None
 
 
 def case_path(name_or_path: str | Path) -> Path:

@@ -52,10 +52,10 @@ def cmd_show(args) -> int:
 
     from skelsph.build import check_memory, estimated_bytes
     from skelsph.case import load_case
-    from skelsph.run import _toml_ready
+    from skelsph.run import toml_ready
 
     case = load_case(args.case, tier=args.tier, overrides=_overrides(args.set))
-    data = _toml_ready(case.data)
+    data = toml_ready(case.data)
     if args.as_name:  # a new case: its name is its file's stem
         data["case"]["name"] = args.as_name
         print(f"# {args.as_name}: resolved from {case.name} ({case.file}), tier {args.tier}")
@@ -74,7 +74,7 @@ def cmd_show(args) -> int:
         say(f"  {metric:28s} {bounds}{'   (invariant)' if tol.get('invariant') else ''}")
     from skelsph.build import memory_limit_bytes
 
-    dx, dim = case["sph"]["spacing"], case.dim
+    dx, dim = case.spacing, case.dim
     n = check_memory(case, refuse=False)  # show estimates a case this machine cannot run, and says so
     n_fluid = len(case["fluid_points"]) + sum(
         math.prod(max(round((u - lo) / dx), 0) for lo, u in zip(b["lower"], b["upper"])) for b in case["fluid_blocks"])

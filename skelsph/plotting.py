@@ -15,10 +15,11 @@ def pyplot():
 
 
 def load_run(run):
-    """(metrics.json, case.toml) of a saved run directory."""
+    """(metrics.json, the resolved Case of its case.toml) of a saved run directory."""
     import json
-    import tomllib
     from pathlib import Path
 
+    from skelsph.schema import Case
+
     run = Path(run)
-    return json.loads((run / "metrics.json").read_text()), tomllib.loads((run / "case.toml").read_text())
+    return json.loads((run / "metrics.json").read_text()), Case.of_run(run)

@@ -1,12 +1,21 @@
-"""Case tables checked against their parameter specs (reference.params.Param), and the suite's error.
+"""Case tables checked against their parameter specs (reference.params.Param), the suite's error, and
+the resolved case's type.
 
 ``resolve_table`` refuses unknown and missing keys and fills defaults; ``coerce`` type-checks one value
 and runs its physical check. Every refusal is a ``CaseError`` naming the file, the key and the value.
+``Case`` is what skelsph.case.load_case returns (and a run directory's case.toml reads back as): the
+resolved tables with the quantities derived from them (spacing, support radius), in the bottom layer so
+that every layer, the figures' readers included, may hold one.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from reference.params import REQUIRED, Param
@@ -106,3 +115,56 @@ def resolve_table(file: str, prefix: str, table: Any, spec: dict[str, Param], di
         else:
             out[key] = p.default
     return out
+
+
+@dataclass
+class Case:
+    """A resolved case: every key present, defaults filled, values checked."""
+
+    name: str
+    file: str
+    tier: str | None
+    data: dict  # the resolved tables (what case.toml in a run directory holds)
+
+    @property
+    def dim(self) -> int:
+        return self.data["case"]["dimension"]
+
+    def __getitem__(self, key):
+        return self.data[key]
+
+    def get(self, key, default=None):
+        return self.data.get(key, default)
+
+    def __contains__(self, key) -> bool:
+        return key in self.data
+
+    @classmethod
+    def of_run(cls, run: Path) -> Case:
+        """The resolved case a run directory saved (its ``case.toml``), as written: not resolved again."""
+        path = Path(run) / "case.toml"
+        data = tomllib.loads(path.read_text())
+        return cls(name=data["case"]["name"], file=str(path), tier=None, data=data)
+
+    @property
+    def spacing(self) -> float:
+        """The initial particle spacing dx, m (``sph.spacing``)."""
+        return self.data["sph"]["spacing"]
+
+    @property
+    def support_radius(self) -> float:
+        """The density kernel's support radius, m: ``sph.support_factor`` x dx, computed here only."""
+        return self.data["sph"]["support_factor"] * self.data["sph"]["spacing"]
+
+    @property
+    def hash(self) -> str:
+        """Hash of the resolved case (the tier tables themselves excluded: only their effect counts)."""
+        resolved = {k: v for k, v in self.data.items() if k != "tiers"}
+        blob = json.dumps(resolved, sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def effect(self, type_name: str) -> dict | None:
+        for e in self.data["effects"]:
+            if e["type"] == type_name:
+                return e
+        return None

@@ -36,11 +36,11 @@ class ArtificialViscosityMonaghan1992(Effect):
                             "for free-slip walls, which exert no viscous stress (Adami 2012)"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.alpha, self.beta = params["alpha"], params["beta"]
         self.wall_pairs = params["wall_pairs"]
-        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
+        self.kernel = make_kernel(params["kernel"], info.support_radius, info.dim)
 
     def acceleration(self, ctx):
         pairs = ctx.fluid_pairs

@@ -27,11 +27,11 @@ class Effect:
     parameters: dict[str, Param] = {}
     prescribes_velocity: bool = False  # True: velocity(x, t) is a kinematic field (prescribed_flow)
 
-    def __init__(self, params: dict, sim):
-        """``params``: resolved parameters (see ``parameters``); ``sim``: a SimulationInfo with dim,
+    def __init__(self, params: dict, info):
+        """``params``: resolved parameters (see ``parameters``); ``info``: a SimulationInfo with dim,
         rest_density, support_radius and the settings the effect may need."""
         self.params = params
-        self.dim = sim.dim
+        self.dim = info.dim
 
     def acceleration(self, ctx) -> np.ndarray:
         raise NotImplementedError

@@ -21,8 +21,8 @@ class Gravity(Effect):
         "start_time": Param("float", 0.0, "s", "gravity acts from this time on", check=non_negative),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.g = np.asarray(params["acceleration"], dtype=np.float64)
         self.ramp_time = params["ramp_time"]
         self.start_time = params["start_time"]

@@ -26,11 +26,11 @@ class HeatConductionCleary1999(Effect):
         "kernel": Param("str", "wendland_c2", doc="kernel whose gradient is used", choices=tuple(KERNELS)),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.D = params["diffusivity"]
-        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
-        self.eta2 = (0.1 * 0.5 * sim.support_radius) ** 2
+        self.kernel = make_kernel(params["kernel"], info.support_radius, info.dim)
+        self.eta2 = (0.1 * 0.5 * info.support_radius) ** 2
 
     def acceleration(self, ctx):
         return np.zeros_like(ctx.state.position)

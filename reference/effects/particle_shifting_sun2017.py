@@ -38,10 +38,10 @@ class ParticleShiftingSun2017(Effect):
         "correct_velocity": Param("bool", True, doc="Taylor-correct u to the shifted position (Lind 2012)"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
-        self.spacing = sim.spacing
-        self.smoothing_length = 0.5 * sim.support_radius
+    def __init__(self, params, info):
+        super().__init__(params, info)
+        self.spacing = info.spacing
+        self.smoothing_length = 0.5 * info.support_radius
 
     def acceleration(self, ctx):
         return np.zeros_like(ctx.state.position)

@@ -31,9 +31,9 @@ class PrescribedFlow(Effect):
         "center": Param("vector", None, "m", "rotation centre (solid_body_rotation)"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
-        if sim.dim != 2:
+    def __init__(self, params, info):
+        super().__init__(params, info)
+        if info.dim != 2:
             raise ValueError("prescribed_flow fields are 2D")
         self.T = params["period"]
         self.field = params["field"]

@@ -41,12 +41,12 @@ class PressureMonaghan1992(PressureMueller2003):
                                     "pressure gradient on the initial lattice (see the module docstring)"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.lattice_factor = 1.0
         if params["lattice_correction"]:
-            density_kernel = make_kernel(sim.density_kernel, sim.support_radius, sim.dim)
-            self.lattice_factor = lattice_gradient(self.kernel, density_kernel, sim.spacing, sim.dim)
+            density_kernel = make_kernel(info.density_kernel, info.support_radius, info.dim)
+            self.lattice_factor = lattice_gradient(self.kernel, density_kernel, info.spacing, info.dim)
 
     def pair_coefficient(self, ctx, i, j):
         rho, p = ctx.density, ctx.pressure

@@ -27,9 +27,9 @@ class PressureMueller2003(Effect):
                                     check=_no_correction),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
-        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
+        self.kernel = make_kernel(params["kernel"], info.support_radius, info.dim)
 
     def pair_coefficient(self, ctx, i, j):
         """(p_i + p_j) / (2 rho_i rho_j) per pair (Pa m^6/kg^2); times m_j grad W it is an acceleration."""

@@ -169,26 +169,26 @@ class SkeletalControl(Effect):
         "release_time": Param("float", float("inf"), "s", "control stops at this time"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         p = params
-        self._fits = sim.fit_cache if getattr(sim, "fit_cache", None) is not None else PROCESS_FITS
+        self._fits = info.fit_cache if getattr(info, "fit_cache", None) is not None else PROCESS_FITS
         self.W_a, self.W_v = p["attraction_weight"], p["velocity_weight"]
         check_method(p)
         self.method = p["method"]
         self.W_s = p["confinement_weight"]
         self.W_f, self.field_level = p["field_weight"], p["field_level"]
-        self.spacing, self.support_radius = sim.spacing, sim.support_radius
+        self.spacing, self.support_radius = info.spacing, info.support_radius
         self.fitted = p["weighting"] == "fitted"
-        self.rest_density = sim.rest_density
+        self.rest_density = info.rest_density
         self.detail_preserving = p["mode"] == "detail_preserving"
-        self.filter_radius = p["filter_factor"] * sim.support_radius
-        spacing = p["voxel_spacing"] or sim.spacing
+        self.filter_radius = p["filter_factor"] * info.support_radius
+        spacing = p["voxel_spacing"] or info.spacing
         times = _checked_keyframe_times(p["keyframes"])
         self.skeletons = []
         self.fits_reused = 0  # keyframes whose skeleton and fit this process had made already (no set-up cost here)
         for n, k in enumerate(p["keyframes"]):
-            self.skeletons.append(self._keyframe_skeleton(n, k, p, sim, spacing))
+            self.skeletons.append(self._keyframe_skeleton(n, k, p, info, spacing))
         radii = [s.fit.control_radii(p["kappa"]) for s in self.skeletons]
         weights = [s.fit.weights for s in self.skeletons]
         if p["paths"]:
@@ -201,31 +201,31 @@ class SkeletalControl(Effect):
         self.keyframe_times = times
         self.start_time, self.release_time = p["start_time"], p["release_time"]
         self.seconds = 0.0  # CPU time (this thread) spent in this effect: the control overhead
-        self._kernel_constant = (4.0 / np.pi) if sim.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
+        self._kernel_constant = (4.0 / np.pi) if info.dim == 2 else (315.0 / (64.0 * np.pi))  # poly6, see _normalised_poly6
 
-    def _keyframe_skeleton(self, n: int, k: dict, p: dict, sim, spacing: float):
+    def _keyframe_skeleton(self, n: int, k: dict, p: dict, info, spacing: float):
         """Keyframe n's skeleton and RBF fit (or its volume sampling), from the fit cache when it holds them."""
         try:
-            args = (spacing, sim.rest_density, p["max_arc_spacing"], p["min_arc_length"],
+            args = (spacing, info.rest_density, p["max_arc_spacing"], p["min_arc_length"],
                     p["contour_spacing"] or None, p["prune_length"], p["fit_radii"])
             conserve = p["fit_mass"] == "conserved"
             axis = None if p["reeb_axis"] < 0 else p["reeb_axis"]
             volume = p["placement"] == "volume"
             lattice = p["volume_spacing"] or p["max_arc_spacing"]
-            skeleton_key = json.dumps([k["target"], sim.dim, args, axis, conserve], sort_keys=True, default=str)
+            skeleton_key = json.dumps([k["target"], info.dim, args, axis, conserve], sort_keys=True, default=str)
             if volume and p["volume_count"] == "skeleton":  # as many samples as the skeleton has particles
                 count = self._built(skeleton_key, lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve),
-                                    k["target"], sim.dim).particles.n
+                                    k["target"], info.dim).particles.n
                 lattice = json.dumps(["count", count])
-            key = json.dumps([k["target"], sim.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
+            key = json.dumps([k["target"], info.dim, args, axis, conserve] + (["volume", lattice] if volume else []),
                              sort_keys=True, default=str)
             self.fits_reused += key in self._fits
             if volume:
-                build = (lambda t: volume_sampling(t, spacing, sim.rest_density, spacing_for_count(t, count, spacing))) \
-                    if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, sim.rest_density, lattice))
+                build = (lambda t: volume_sampling(t, spacing, info.rest_density, spacing_for_count(t, count, spacing))) \
+                    if p["volume_count"] == "skeleton" else (lambda t: volume_sampling(t, spacing, info.rest_density, lattice))
             else:
                 build = lambda t: skeletonise(t, *args, axis=axis, conserve_mass=conserve)  # noqa: E731
-            return self._built(key, build, k["target"], sim.dim)
+            return self._built(key, build, k["target"], info.dim)
         except KeyError as exc:
             raise EffectParamError(f"keyframes[{n}].target", k["target"], f"missing key {exc}") from None
         except (ValueError, TypeError, FileNotFoundError, OSError) as exc:

@@ -57,14 +57,14 @@ class SurfaceTensionMueller2003(Effect):
         "normalise_delta": Param("bool", False, doc="divide by the lattice integral of the surface delta"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.sigma = params["surface_tension"]
-        self.threshold = params["threshold"] / sim.support_radius  # 1/m
-        self.rest_density = sim.rest_density
+        self.threshold = params["threshold"] / info.support_radius  # 1/m
+        self.rest_density = info.rest_density
         self.geometric = params["curvature"] == "normalised_normal"
         self.tangential = params["divergence"] == "tangential"
-        self.delta_integral = self.lattice_delta_integral(sim) if params["normalise_delta"] else 1.0
+        self.delta_integral = self.lattice_delta_integral(info) if params["normalise_delta"] else 1.0
 
     def lattice_delta_integral(self, sim) -> float:
         """D = sum over rows k of |n_k| dx on a flat lattice half-space (z < 0, cell centres), volumes dx^d."""

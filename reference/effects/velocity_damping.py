@@ -21,8 +21,8 @@ class VelocityDamping(Effect):
         "release_time": Param("float", unit="s", doc="damping acts only before this time", check=non_negative),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.rate = params["rate"]
         self.release_time = params["release_time"]
 

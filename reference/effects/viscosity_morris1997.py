@@ -52,15 +52,15 @@ class ViscosityMorris1997(Effect):
                                     "on the initial lattice (see the module docstring)"),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.nu = params["kinematic_viscosity"]
-        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
+        self.kernel = make_kernel(params["kernel"], info.support_radius, info.dim)
         self.lattice_factor = 1.0
         if params["lattice_correction"]:
-            density_kernel = make_kernel(sim.density_kernel, sim.support_radius, sim.dim)
-            self.lattice_factor = lattice_laplacian(self.kernel, density_kernel, sim.spacing, sim.dim)
-        self.mu = sim.rest_density * self.nu / self.lattice_factor
+            density_kernel = make_kernel(info.density_kernel, info.support_radius, info.dim)
+            self.lattice_factor = lattice_laplacian(self.kernel, density_kernel, info.spacing, info.dim)
+        self.mu = info.rest_density * self.nu / self.lattice_factor
 
     def acceleration(self, ctx):
         pairs = ctx.fluid_pairs

@@ -21,11 +21,11 @@ class ViscosityMueller2003(Effect):
         "kernel": Param("str", "viscosity", doc="kernel whose Laplacian is used", choices=tuple(KERNELS)),
     }
 
-    def __init__(self, params, sim):
-        super().__init__(params, sim)
+    def __init__(self, params, info):
+        super().__init__(params, info)
         self.nu = params["kinematic_viscosity"]
-        self.mu = sim.rest_density * self.nu  # Pa s
-        self.kernel = make_kernel(params["kernel"], sim.support_radius, sim.dim)
+        self.mu = info.rest_density * self.nu  # Pa s
+        self.kernel = make_kernel(params["kernel"], info.support_radius, info.dim)
 
     def acceleration(self, ctx):
         pairs = ctx.fluid_pairs

@@ -14,12 +14,13 @@ and draws nothing from this module.
 from __future__ import annotations
 
 import os
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from skelsph.case import Case
 
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")  # skip the X attempt (practical notes)
 
@@ -156,8 +157,8 @@ def draw(frame: Frame, dim: int, bounds, title: str, window, surface=None, view=
     return img
 
 
-def _case(run: Path) -> dict:
-    return tomllib.loads((Path(run) / "case.toml").read_text())
+def _case(run: Path) -> Case:
+    return Case.of_run(run)
 
 
 def _bounds(case: dict, frames: list[Frame]) -> tuple[np.ndarray, np.ndarray]:
@@ -220,12 +221,12 @@ def strip(run: Path, times: list[float], out: Path, title: str, surface: bool = 
     dim = case["case"]["dimension"]
     frames = pick_frames(run, times)
     bounds = _bounds(case, frames)
-    h = case["sph"]["spacing"] * case["sph"]["support_factor"]
+    h = case.support_radius
     vmax = max(float(np.linalg.norm(fr.velocity[fr.fluid], axis=1).max(initial=0)) for fr in frames) or 1e-9
     since, overlay = target_overlay(run, case)
     fig, axes = plt.subplots(1, len(frames), figsize=(3.3 * len(frames), 3.0))
     for ax, fr in zip(np.atleast_1d(axes), frames):
-        surf = colour_surface(fr, h, case["sph"]["spacing"]) if surface and dim == 3 else None
+        surf = colour_surface(fr, h, case.spacing) if surface and dim == 3 else None
         held = overlay is not None and fr.time >= since - 1e-9
         label = f"t = {fr.time:.2f} s" + (" (red: target)" if held else "")
         ax.imshow(draw(fr, dim, _frame_bounds(fr, frames, dim, bounds), label, FRAME_PX, surf, view,
@@ -250,11 +251,11 @@ def movie(run: Path, out: Path, title: str, surface: bool = False, view=(1.0, -1
     pick = np.unique(np.linspace(0, len(s) - 1, min(max_frames, len(s))).round().astype(int))
     frames = [read_frame(*s[k]) for k in pick]
     bounds = _bounds(case, frames)
-    h = case["sph"]["spacing"] * case["sph"]["support_factor"]
+    h = case.support_radius
     vmax = max(float(np.linalg.norm(fr.velocity[fr.fluid], axis=1).max(initial=0)) for fr in frames) or 1e-9
     with imageio.get_writer(out, fps=MOVIE_FPS, codec="libx264", quality=6, macro_block_size=16) as w:
         for fr in frames:
-            surf = colour_surface(fr, h, case["sph"]["spacing"]) if surface and dim == 3 else None
+            surf = colour_surface(fr, h, case.spacing) if surface and dim == 3 else None
             w.append_data(draw(fr, dim, _frame_bounds(fr, frames, dim, bounds), f"{title}   t = {fr.time:.2f} s",
                                MOVIE_PX, surf, view, vmax))
     return out

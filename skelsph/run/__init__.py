@@ -163,7 +163,7 @@ def run_case(case: Case, out_dir: str | Path, variant: str = "reference", frames
     for stale in ("metrics.json", "failure.json", "last_good_state.npz", CHECKPOINT):
         if (out / stale).exists():
             os.remove(out / stale)  # an old result must not pass for this run's
-    (out / "case.toml").write_text(tomli_w.dumps(_toml_ready(case.data)))
+    (out / "case.toml").write_text(tomli_w.dumps(toml_ready(case.data)))
     (out / "case_hash.txt").write_text(case.hash + "\n")
     write_json(out / "run.json", {"variant": variant, "fallback": fallback, "threads": impl.threads(),  # for --resume
                                   "provenance": provenance(), "working_tree": working_tree()})
@@ -203,10 +203,10 @@ def resume_run(out_dir: str | Path, frames: bool = True, progress: bool = True) 
     return run.execute()
 
 
-def _toml_ready(obj):
+def toml_ready(obj):
     """tomli_w cannot write None or inf: drop None, write inf as a large string-free float."""
     if isinstance(obj, dict):
-        return {k: _toml_ready(v) for k, v in obj.items() if v is not None}
+        return {k: toml_ready(v) for k, v in obj.items() if v is not None}
     if isinstance(obj, list):
-        return [_toml_ready(v) for v in obj if v is not None]
+        return [toml_ready(v) for v in obj if v is not None]
     return obj

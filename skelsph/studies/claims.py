@@ -88,7 +88,7 @@ def claim_runs(tier: str = "coarse") -> list[tuple[str, str, dict]]:
         runs.append((f"volume-{c}", *rows["volume_sampling"]))  # runs whole: its control share is compared
     # the runs whose claims read only the shape (IoU, surface) stop once it is measured
     papers = [ROWS[c][1] for c in WEIGHTING_CASES]
-    shape_only = {c: _shape_end(c) for c in papers}
+    shape_only = {c: shape_end(c) for c in papers}
     runs.append(("no_contours-hand_liquid_3d_paper", "hand_liquid_3d_paper",
                  {f"{CONTROL}.contour_spacing": 0.0, **shape_only["hand_liquid_3d_paper"]}))
     runs += [(f"count_{L:g}-sphere_keyframe_2d_paper", "sphere_keyframe_2d_paper",
@@ -101,7 +101,7 @@ def claim_runs(tier: str = "coarse") -> list[tuple[str, str, dict]]:
     return runs
 
 
-def _shape_end(name: str) -> dict:
+def shape_end(name: str) -> dict:
     """{"time.end": t} when case ``name`` runs on past the time its shape metrics need (the metric time,
     plus ``later`` and one observation interval), else {}."""
     from skelsph.case import load_case

@@ -189,11 +189,11 @@ def _reusable(store: Path, current: str | None) -> dict[tuple[str, str], dict]:
 
 
 def _run(points_overrides: list[dict], name: str, tier: str, out: Path, jobs: int | None) -> list[dict]:
-    from .claims import _shape_end
+    from .claims import shape_end
     from .executor import executor
     from .sweep import points, run_sweep
 
-    base = _shape_end(name)  # the runs stop once their shape metrics are taken
+    base = shape_end(name)  # the runs stop once their shape metrics are taken
     pts = []
     for ov in points_overrides:
         pts += points([name], tier, ["numba+fallback"], {k: [v] for k, v in {**base, **ov}.items()})

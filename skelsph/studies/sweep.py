@@ -296,7 +296,7 @@ def _label_125(value, _pos):
     return f"{value:g}" if mantissa in (1.0, 2.0, 5.0) else ""
 
 
-def _formatter():
+def plain_formatter():
     import matplotlib.ticker
 
     return matplotlib.ticker.FuncFormatter(_label_125)

@@ -103,7 +103,7 @@ def _pairs_in(case, state_file: Path) -> float:
     state = load_state(state_file)
     d = case["domain"]
     return interacting_pairs_per_particle(state.position, state.kind == ParticleKind.FLUID,
-                                          case["sph"]["support_factor"] * case["sph"]["spacing"],
+                                          case.support_radius,
                                           d["lower"], d["upper"], d.get("periodic") or [False] * case.dim)
 
 

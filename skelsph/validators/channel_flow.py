@@ -166,7 +166,7 @@ def channel_flow_figure(runs: list[Path], out: Path) -> Path:
         for k, label in enumerate(("early", "mid", "steady")):
             ax.loglog(cells, [g["errors"][f"rms_error_{label}"] for g in info["grid"]], "s--", color=f"C{k}",
                       label=f"py-pde {label}")
-            n_sph = L / case["sph"]["spacing"]
+            n_sph = L / case.spacing
             ax.loglog([n_sph], [metrics["metrics"][f"rms_error_{label}"]["value"]], "o", ms=8, color=f"C{k}",
                       label=f"SPH {label}")
         ax.set_xlabel("cells or particles across the channel")

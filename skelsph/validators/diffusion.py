@@ -98,7 +98,7 @@ def diffusion_figure(runs: list[Path], out: Path) -> Path:
         st = load_state(run / "state.npz")
         f = st.fluid
         c = np.asarray(v["center"])
-        dx = case["sph"]["spacing"]
+        dx = case.spacing
         row = f & (np.abs(st.position[:, 0] - c[0]) < 0.5 * dx + 1e-12)
         ax.plot(st.position[row, 1], st.scalar[row], "o", ms=4, label="SPH (Cleary & Monaghan)")
         y = np.linspace(v.get("center")[1] - 0.3, v.get("center")[1] + 0.3, 300)

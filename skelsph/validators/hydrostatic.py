@@ -90,7 +90,7 @@ class HydrostaticExact(Validator):
         self.up = case.dim - 1
         self.floor = b["container_lower"][self.up]
         self.H = params["fill_height"]
-        dx, factor = case["sph"]["spacing"], case["sph"]["support_factor"]
+        dx, factor = case.spacing, case["sph"]["support_factor"]
         if 0.5 * dx >= self.H - 2.0 * factor * dx:  # the lowest row sits 0.5 dx above the floor
             raise CaseError(case.file, "sph.spacing", dx,
                             f"no fluid lies more than 2 support radii ({2.0 * factor * dx:.4g} m) below the surface "
@@ -108,7 +108,7 @@ class HydrostaticExact(Validator):
         exact = analytic.hydrostatic_pressure_compressible(y, self.H, rho0, g, column_density(self.case.data, eos))
         err = np.abs(p - exact) / scale
         interior = y < self.H - 2.0 * support
-        bottom = y < self.case["sph"]["spacing"]
+        bottom = y < self.case.spacing
         out = {
             "pressure_l1": float(err.mean()),
             "pressure_linf_interior": float(err[interior].max()),

@@ -165,8 +165,8 @@ class ImpactPressure(Validator):
             self._probes[name] = (np.asarray(pos, float), data)
         self._time_scale = math.sqrt(params["gravity"] / params["column_height"])
         sph = case["sph"]
-        self._kernel = make_kernel(sph["density_kernel"], sph["support_factor"] * sph["spacing"], case.dim)
-        self._wall_volume = sph["spacing"] ** case.dim
+        self._kernel = make_kernel(sph["density_kernel"], case.support_radius, case.dim)
+        self._wall_volume = case.spacing ** case.dim
 
     def observe(self, sim):
         st = sim.state

@@ -260,7 +260,7 @@ def control_figure(runs: list[Path], out: Path) -> Path:
         control = next(e for e in case["effects"] if e["type"] == "skeletal_control")
         last = sorted(control["keyframes"], key=lambda k: k["time"])[-1]
         dim = case["case"]["dimension"]
-        occ = voxelise(make_target(last["target"], dim), case["sph"]["spacing"]).occupied()
+        occ = voxelise(make_target(last["target"], dim), case.spacing).occupied()
         axes_2d = (0, 1) if dim == 2 else (0, 2)
         _final_panel(axes[0][col], metrics, load_state(run / "state.npz"), occ, axes_2d)
         _iou_panel(axes[1][col], metrics, json.loads((run / "observations.json").read_text()))

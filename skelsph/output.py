@@ -27,6 +27,12 @@ def write_json(path: Path, obj) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_json_default) + "\n").encode())
 
 
+def write_csv(path: Path, columns: tuple[str, ...], rows) -> None:
+    """A table of numbers as CSV (one header line of ``columns``), written atomically."""
+    lines = [",".join(columns)] + [",".join(repr(float(v)) for v in row) for row in rows]
+    atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
+
+
 def _json_default(o):
     if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()

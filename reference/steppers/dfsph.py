@@ -151,6 +151,11 @@ def lattice_neighbour_count(density_kernel, spacing: float, dim: int) -> int:
     return len(lattice_neighbours(density_kernel, spacing, dim)[1])
 
 
+# the per-step record of the solves (DivergenceFreeSPH.solves): time after the step (s), dt (s), the density
+# solve's iterations and final error (fraction of rho0), the divergence solve's iterations and final error
+SOLVE_COLUMNS = ("t_s", "dt_s", "density_iterations", "density_error", "divergence_iterations", "divergence_error")
+
+
 class DivergenceFreeSPH:
     """The DFSPH stepper (reference.steppers.Stepper): the solver's settings and its own state between
     steps (the warm-start kappas, iteration counts).
@@ -196,6 +201,7 @@ class DivergenceFreeSPH:
         self.last_dt = 0.0  # the step taken last, s: the divergence solve at the next step's start uses it
         self.capped_density = 0  # density solves that stopped at max_iterations (their error above eta)
         self.capped_divergence = 0
+        self.solves: list[tuple] = []  # per step: SOLVE_COLUMNS (what each step's two solves ended with)
         self.worst_density_error = 0.0  # the largest error a density solve ended with, fraction of rho0
         self.worst_divergence_error = 0.0
         self.phase_seconds = {"neighbours": 0.0, "factors": 0.0, "divergence_solve": 0.0, "non_pressure": 0.0,
@@ -359,6 +365,8 @@ class DivergenceFreeSPH:
         state.time += dt
         self.steps += 1
         self.last_dt = dt
+        self.solves.append((state.time, dt, self.iterations, self.last_density_error, self.iterations_v,
+                            self.last_divergence_error))
         phase["update"] += perf_counter() - t5
         return dt
 
@@ -380,6 +388,7 @@ class DivergenceFreeSPH:
 
     def state_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self._COUNTERS}
+        d["solves"] = np.array(self.solves, dtype=np.float64).reshape(-1, len(SOLVE_COLUMNS))
         for k in ("kappa", "kappa_v"):
             v = getattr(self, k)
             if v is not None:
@@ -389,6 +398,7 @@ class DivergenceFreeSPH:
     def load_state_dict(self, d: dict) -> None:
         for k in self._COUNTERS:
             setattr(self, k, d.get(k, 0))  # a checkpoint of an older version lacks the capped counts
+        self.solves = [tuple(row) for row in np.asarray(d.get("solves", np.zeros((0, len(SOLVE_COLUMNS)))))]
         self.kappa = np.array(d["kappa"]) if "kappa" in d else None
         self.kappa_v = np.array(d["kappa_v"]) if "kappa_v" in d else None
 

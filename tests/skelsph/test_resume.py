@@ -139,3 +139,24 @@ def test_leapfrog_continuity_resumes_bitwise_identical(tmp_path, variant):
 
     resume_run(tmp_path / "part", frames=False, progress=False)
     assert_bitwise_equal(tmp_path / "part", tmp_path / "whole")
+
+
+def test_a_dfsph_checkpoint_keeps_every_steps_solve_record(tmp_path):
+    """The DFSPH stepper's per-step record of its solves (pressure_solves.csv) goes through a checkpoint
+    whole: a simulation restored from one continues the same record, so a resumed run's file has every
+    step's row."""
+    from skelsph.build import build
+    from skelsph.run.checkpoint import read_checkpoint, write_checkpoint
+
+    case = load_case("hydrostatic_column_2d_dfsph", tier="coarse")
+    sim = build(case, "numba")
+    for _ in range(4):
+        sim.step(case["time"]["end"])
+    write_checkpoint(tmp_path / "c.npz", {"simulation": sim.state_dict()})
+    again = build(case, "numba")
+    again.load_state_dict(read_checkpoint(tmp_path / "c.npz")["simulation"])
+    assert again.pressure_solver.solves == sim.pressure_solver.solves and len(sim.pressure_solver.solves) == 4
+    sim.step(case["time"]["end"])
+    again.step(case["time"]["end"])  # the restored run builds its neighbour lists anew: rounding may differ
+    assert again.pressure_solver.solves[:4] == sim.pressure_solver.solves[:4]
+    assert np.allclose(again.pressure_solver.solves[4], sim.pressure_solver.solves[4], rtol=1e-9, atol=0.0)

@@ -96,6 +96,27 @@ def test_dam_break_2d_by_dfsph_against_martin_moyce(tmp_path):
                                                        "front_speed_rel_error", "residual_mean_abs_dh_unshifted"])
     assert r["pressure_solver"]["solver"] == "dfsph" and r["pressure_solver"]["density_iterations_per_step"] >= 2
     assert r["implementations"]["artificial_viscosity_monaghan1992"] == "numba"
+    _check_solve_record(tmp_path / "dam_break_2d_dfsph", r["pressure_solver"], load_case("dam_break_2d_dfsph"))
+
+
+def _check_solve_record(run, summary, case):
+    """pressure_solves.csv holds every step's solves: as many rows as steps, the capped count and the last
+    errors of metrics.json recomputed from it (a solve is capped at max_iterations with its error above
+    its tolerance, reference.steppers.dfsph)."""
+    import numpy as np
+
+    from reference.steppers.dfsph import SOLVE_COLUMNS
+
+    path = run / "pressure_solves.csv"
+    assert path.read_text().splitlines()[0] == ",".join(SOLVE_COLUMNS)
+    t, dt, its, err, its_v, err_v = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2).T
+    ps = case["pressure_solver"]
+    assert len(t) == summary["steps"] and np.allclose(np.cumsum(dt), t, rtol=1e-9)
+    capped = np.sum((its >= ps["max_iterations"]) & (err > ps["density_error"] / 100.0))
+    capped_v = np.sum((its_v >= ps["max_iterations_divergence"]) & (err_v > ps["divergence_error"] / 100.0))
+    assert (capped, capped_v) == (summary["capped_density_solves"], summary["capped_divergence_solves"])
+    assert (err[-1], err_v[-1]) == (summary["density_error_last"], summary["divergence_error_last"])
+    assert its.sum() == summary["density_iterations_total"]
 
 
 @pytest.mark.slow(seconds=55)

@@ -169,6 +169,7 @@ class DivergenceFreeSPH:
 
     name = "dfsph"
     incompressible = True
+    solve_columns = SOLVE_COLUMNS  # what each row of ``solves`` holds
 
     def __init__(self, params: dict, rest_density: float, spacing: float, density_kernel, dim: int,
                  integrator: str = "symplectic_euler", parts: dict | None = None):

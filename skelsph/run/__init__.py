@@ -7,7 +7,7 @@ A run directory holds
   state.npz          the final state
   progress.jsonl     a progress log (one JSON object per line)
   pressure_solves.csv  a pressure solver's every step (DFSPH: time, dt, each solve's iterations and final
-                     error, reference.steppers.dfsph.SOLVE_COLUMNS)
+                     error: the solver's solve_columns)
   checkpoint.npz     the latest checkpoint while the run is going (removed when it completes)
   failure.json       why a run stopped (guard failure), with last_good_state.npz beside it
   metrics.json       written last: its presence means the run completed
@@ -33,7 +33,6 @@ from skelsph.schema import CaseError
 from skelsph.build import build
 from skelsph.case import Case, load_case
 from skelsph.guard import RunGuard, SimulationError
-from reference.steppers.dfsph import SOLVE_COLUMNS
 from skelsph.output import code_version, provenance, working_tree, write_csv, write_json, write_state
 from skelsph.validators import resolve_validator
 from variants import get_variant
@@ -119,7 +118,7 @@ class Run:
         finally:
             write_json(out / "observations.json", history)
             if sim.pressure_solver is not None:  # every step's solves, what each ended with
-                write_csv(out / "pressure_solves.csv", SOLVE_COLUMNS, sim.pressure_solver.solves)
+                write_csv(out / "pressure_solves.csv", sim.pressure_solver.solve_columns, sim.pressure_solver.solves)
         self.guard.check(sim, sim.stats.dt_chosen)
         write_state(out / "state.npz", sim.state)
         if sim.state.time < t_end - 1e-12 * max(1.0, t_end):

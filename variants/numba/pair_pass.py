@@ -20,6 +20,8 @@ which the tests hold the pass to.
 
 from __future__ import annotations
 
+import weakref
+
 import numba
 import numpy as np
 
@@ -308,16 +310,17 @@ class PairPass:
     ``pressure`` (one pressure effect), ``viscosity`` (the artificial viscosity) and ``laplace`` (the Morris
     or Müller viscosity) are the effects that joined it (any may be None); each gives its ``pair_term``.
     An effect asks ``acceleration(ctx, slot)``; the pass runs once for a context and keeps that context's
-    three sums until it is asked for another context's."""
+    three sums until it is asked for another context's; it holds the context weakly, so a finished
+    step's context (its pair arrays) is not kept alive by the pass."""
 
     def __init__(self, pressure=None, viscosity=None, laplace=None):
         self.pressure, self.viscosity, self.laplace = pressure, viscosity, laplace
-        self._context = None
+        self._context: weakref.ref | None = None
         self._sums: tuple = ()
 
     def acceleration(self, ctx, slot: str) -> np.ndarray:
-        if self._context is not ctx:
-            self._sums, self._context = self._run(ctx), ctx
+        if self._context is None or self._context() is not ctx:
+            self._sums, self._context = self._run(ctx), weakref.ref(ctx)
         return self._sums[SLOTS.index(slot)]
 
     def _run(self, ctx) -> tuple:

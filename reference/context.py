@@ -17,7 +17,6 @@ from functools import cached_property
 
 import numpy as np
 
-from .linear_fit import linear_fit_matrix
 from .neighbours import Pairs, find_pairs
 from .smoothing_kernels import SmoothingKernel
 from .state import ParticleState
@@ -63,7 +62,7 @@ class StepContext:
         self.computed: list[str] = []
         self._gradients: dict[tuple, np.ndarray] = {}
 
-    def _mark(self, name: str) -> None:
+    def mark(self, name: str) -> None:
         self.computed.append(name)
         self.settings.builds[name] += 1  # counted over the whole step, whoever asks (forces, time step, rates)
 
@@ -96,7 +95,7 @@ class StepContext:
     def pairs(self) -> Pairs:
         """All directed neighbour pairs within the support radius (self excluded), except pairs of two
         wall particles, which no quantity uses (walls take no forces; their fields come from fluid)."""
-        self._mark("pairs")
+        self.mark("pairs")
         s = self.settings
         st = self.state
         active = None if np.all(st.fluid) else st.fluid
@@ -106,7 +105,7 @@ class StepContext:
     def fluid_pairs(self) -> Pairs:
         """The pairs (i, j) whose first particle i is fluid: the only ones forces need, since walls do
         not move under forces. Sums over them give zero rows for wall particles."""
-        self._mark("fluid_pairs")
+        self.mark("fluid_pairs")
         pairs = self.pairs
         keep = self.state.fluid[pairs.i]
         if np.all(keep):
@@ -117,25 +116,36 @@ class StepContext:
         """grad_i W_ij of ``kernel`` on ``fluid_pairs``, (m, d) in 1/m^(d+1); built once per kernel."""
         key = (kernel.name, kernel.support_radius)
         if key not in self._gradients:
-            self._mark(f"gradient:{kernel.name}")
+            self.mark(f"gradient:{kernel.name}")
             pairs = self.fluid_pairs
             self._gradients[key] = kernel.gradient(pairs.r_ij, pairs.distance)
         return self._gradients[key]
 
     @cached_property
+    def summation_density(self) -> np.ndarray:
+        """(n,) rho_i = sum_j m_j W(x_i - x_j, h) over every neighbour, self term included, kg/m^3 (paper
+        eq. (7), Müller 2003 eq. 3): the density of the summation form, and the DFSPH solver's."""
+        self.mark("summation_density")
+        pairs, st = self.pairs, self.state
+        w0 = float(self.density_kernel.value(np.zeros(1))[0])
+        return pairs.sum(st.mass[pairs.j] * self.density_kernel.value(pairs.distance), self_values=st.mass * w0)
+
+    def adopt(self, name: str, value) -> None:
+        """Take ``value`` as this evaluation's lazily built quantity ``name`` (e.g. ``summation_density``),
+        made by another pass over the same neighbours (a compiled solver's set-up pass sums the density
+        with its factors), so it is not built a second time; a quantity already built stays."""
+        if not isinstance(getattr(type(self), name, None), cached_property):
+            raise AttributeError(f"{type(self).__name__}.{name} is not a lazily built quantity")
+        self.__dict__.setdefault(name, value)
+
+    @cached_property
     def _density_pressure(self) -> tuple[np.ndarray, np.ndarray]:
-        self._mark("density")
+        self.mark("density")
         st = self.state
         if self.settings.density_form == "continuity":
             rho = st.density.copy()  # integrated in time from density_rate
-        elif "dfsph_density" in self.__dict__:  # the same sum, already made by the DFSPH solver this step
-            rho = self.dfsph_density.copy()
         else:
-            pairs = self.pairs
-            W = self.density_kernel.value(pairs.distance)
-            w0 = float(self.density_kernel.value(np.zeros(1))[0])
-            # paper eq. (7), Müller 2003 eq. 3: rho_i = sum_j m_j W(x_i - x_j, h), self term included
-            rho = pairs.sum(st.mass[pairs.j] * W, self_values=st.mass * w0)
+            rho = self.summation_density.copy()
         p = self.eos.pressure(rho)
         if self.settings.boundary is not None and not np.all(st.fluid):
             rho, p = self.settings.boundary.wall_pressure_density(self, rho, p)
@@ -146,7 +156,7 @@ class StepContext:
         """Continuity equation (Monaghan 1992 eq. 2.8; equations.md §2.1 alternative), kg/m^3/s:
         d rho_i/dt = sum_j m_j (v_i - v_j) . grad_i W(x_i - x_j, h); walls enter with their velocity.
         Zero on wall particles (their density comes from the boundary model)."""
-        self._mark("density_rate")
+        self.mark("density_rate")
         pairs = self.fluid_pairs
         v, m = self.state.velocity, self.state.mass
         grad = self.kernel_gradient(self.density_kernel)
@@ -197,7 +207,7 @@ class StepContext:
     @cached_property
     def viscous_velocity(self) -> np.ndarray:
         """(n, d) velocity used by viscous terms; walls get the boundary model's no-slip velocity."""
-        self._mark("viscous_velocity")
+        self.mark("viscous_velocity")
         if self.settings.boundary is None or np.all(self.state.fluid):
             return self.state.velocity
         return self.settings.boundary.viscous_velocity(self)
@@ -209,7 +219,7 @@ class StepContext:
         Returns (c, n, laplacian): c_i = sum_j V_j W_ij (self included), n_i = sum_j V_j grad W_ij
         (points into the fluid), laplacian_i = sum_j V_j lap W_ij (self included). Units 1, 1/m, 1/m^2.
         """
-        self._mark("colour_field")
+        self.mark("colour_field")
         st = self.state
         pairs = self.pairs
         kernel = self.settings.colour_kernel
@@ -226,58 +236,3 @@ class StepContext:
     def prepare_neighbours(self) -> None:
         """Build this evaluation's neighbour structure now (a stepper times it as its own phase)."""
         self.pairs  # noqa: B018 (a cached property: built once per evaluation)
-
-    # ---- operators of the incompressible solver (reference.steppers.dfsph; formulas there) --------------------
-    @cached_property
-    def dfsph_density(self) -> np.ndarray:
-        """(n,) the DFSPH solver's rho_i, kg/m^3 (wall rows unused): the summation density rho_i = sum_j m_j
-        W_ij (self included) over fluid and wall neighbours; with the continuity density form, the fluid rows
-        are the integrated density of the state instead (reference.steppers.dfsph: the free surface)."""
-        self._mark("dfsph_density")
-        st, pairs = self.state, self.pairs
-        w0 = float(self.density_kernel.value(np.zeros(1))[0])
-        rho = pairs.sum(st.mass[pairs.j] * self.density_kernel.value(pairs.distance), self_values=st.mass * w0)
-        if self.settings.density_form == "continuity":
-            rho[st.fluid] = st.density[st.fluid]
-        return rho
-
-    @cached_property
-    def linear_fit(self):
-        """(n, n) sparse matrix of the linear moving-least-squares fit over each fluid particle's fluid
-        neighbours with the density kernel's weights (reference.linear_fit): ``ctx.linear_fit @ f``."""
-        self._mark("linear_fit")
-        pairs, k = self.fluid_pairs, self.density_kernel
-        return linear_fit_matrix(pairs.i, pairs.j, pairs.r_ij, k.value(pairs.distance), float(k.value(np.zeros(1))[0]),
-                                 self.state.fluid, k.support_radius)
-
-    @cached_property
-    def dfsph_factor_sums(self) -> tuple[np.ndarray, np.ndarray]:
-        """(|sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2 (kg^2/m^(2d+2)), neighbour count) per
-        fluid row (0 on walls): the denominator of the stiffness factor alpha_i (BK17 eq. 11)."""
-        self._mark("dfsph_factors")
-        st, pairs = self.state, self.fluid_pairs
-        g = st.mass[pairs.j, None] * self.kernel_gradient(self.density_kernel)
-        square = np.where(st.fluid[pairs.j], np.einsum("ij,ij->i", g, g), 0.0)
-        vector = pairs.sum(g)
-        counts = np.bincount(pairs.i, minlength=st.n).astype(float)
-        return np.einsum("ij,ij->i", vector, vector) + pairs.sum(square), counts
-
-    def velocity_divergence(self, velocity: np.ndarray) -> np.ndarray:
-        """(n,) sum_j m_j (v_i - v_j) . grad W_ij for ``velocity`` on fluid rows (0 on walls), kg/m^3/s:
-        the continuity rate D rho_i / Dt (BK17 eq. 12) of any velocity field."""
-        pairs = self.fluid_pairs
-        grad = self.kernel_gradient(self.density_kernel)
-        m = self.state.mass
-        return pairs.sum(m[pairs.j] * np.einsum("ij,ij->i", velocity[pairs.i] - velocity[pairs.j], grad))
-
-    def dfsph_wall_pressure(self, fluid_pressure: np.ndarray, body_force: bool) -> np.ndarray:
-        """``fluid_pressure`` (Pa) with the walls' from the boundary model (reference.boundaries:
-        BoundaryAdami2012.wall_pressure, the fluid density that of ``dfsph_density``)."""
-        return self.settings.boundary.wall_pressure(self, self.dfsph_density, fluid_pressure, body_force)
-
-    def stiffness_acceleration(self, k: np.ndarray) -> np.ndarray:
-        """(n, d) a_i = -sum_j m_j (k_i + k_j) grad W_ij with k = kappa / rho = p / rho^2 (m^5/(kg s^2)) on
-        every particle (BK17 eq. 9); m/s^2 on fluid rows, 0 on walls."""
-        pairs = self.fluid_pairs
-        grad = self.kernel_gradient(self.density_kernel)
-        return pairs.sum(-(self.state.mass[pairs.j] * (k[pairs.i] + k[pairs.j]))[:, None] * grad)

@@ -68,18 +68,20 @@ class SimulationStats:
     def record(self, ctx):
         self.force_evaluations += 1
 
+    _SCALARS = ("force_evaluations", "limit", "dt_chosen", "smallest_dt", "step_seconds")  # with the tables below
+
     def state_dict(self) -> dict:
-        return {**{k: v for k, v in vars(self).items() if k != "builds"}, "limit_counts": dict(self.limit_counts),
+        return {**{k: getattr(self, k) for k in self._SCALARS}, "limit_counts": dict(self.limit_counts),
                 "effect_seconds": dict(self.effect_seconds), "builds": dict(self.builds)}
 
     def load_state_dict(self, d: dict) -> None:
-        d = dict(d)
-        builds = d.pop("builds", {})
-        self.__dict__.update(d)
+        for k in self._SCALARS:
+            if k in d:  # a checkpoint of an older version may lack one
+                setattr(self, k, d[k])
         self.limit_counts = dict(d["limit_counts"])
         self.effect_seconds = dict(d.get("effect_seconds", {}))
         self.builds.clear()
-        self.builds.update(builds)
+        self.builds.update(d.get("builds", {}))
 
 
 class BodyAcceleration:

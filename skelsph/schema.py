@@ -5,7 +5,10 @@ the resolved case's type.
 and runs its physical check. Every refusal is a ``CaseError`` naming the file, the key and the value.
 ``Case`` is what skelsph.case.load_case returns (and a run directory's case.toml reads back as): the
 resolved tables with the quantities derived from them (spacing, support radius), in the bottom layer so
-that every layer, the figures' readers included, may hold one.
+that every layer, the figures' readers included, may hold one. A Case is frozen, its tables too
+(``frozen``: dicts and lists that refuse changes, still dicts and lists to json, TOML and ==): every
+holder sees the case that was resolved; a changed case is loaded again with overrides, or built from
+``thawed(case.data)``.
 """
 
 from __future__ import annotations
@@ -117,14 +120,65 @@ def resolve_table(file: str, prefix: str, table: Any, spec: dict[str, Param], di
     return out
 
 
-@dataclass
+def _read_only(self, *args, **kwargs):
+    raise TypeError("a resolved case is read-only: load it again with overrides (skelsph.case.load_case), "
+                    "or build a Case from skelsph.schema.thawed(case.data)")
+
+
+class FrozenTable(dict):
+    """A resolved table: a dict that refuses changes (a copy, ``dict(t)`` or ``copy.deepcopy``, is plain)."""
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _read_only
+
+    def __deepcopy__(self, memo):
+        return thawed(self)
+
+    def __reduce__(self):
+        return frozen, (thawed(self),)
+
+
+class FrozenList(list):
+    """A resolved list (effects, blocks, points): a list that refuses changes."""
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = append = extend = insert = pop = remove = clear = sort = \
+        reverse = _read_only
+
+    def __deepcopy__(self, memo):
+        return thawed(self)
+
+    def __reduce__(self):
+        return frozen, (thawed(self),)
+
+
+def frozen(value):
+    """``value`` with every dict and list in it read-only (FrozenTable, FrozenList)."""
+    if isinstance(value, dict):
+        return value if type(value) is FrozenTable else FrozenTable({k: frozen(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return value if type(value) is FrozenList else FrozenList(frozen(v) for v in value)
+    return value
+
+
+def thawed(value):
+    """A plain, changeable deep copy of ``value`` (dicts and lists, frozen or not)."""
+    if isinstance(value, dict):
+        return {k: thawed(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [thawed(v) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
 class Case:
-    """A resolved case: every key present, defaults filled, values checked."""
+    """A resolved case: every key present, defaults filled, values checked; read-only (module doc)."""
 
     name: str
     file: str
     tier: str | None
-    data: dict  # the resolved tables (what case.toml in a run directory holds)
+    data: dict  # the resolved tables (what case.toml in a run directory holds), frozen
+
+    def __post_init__(self):
+        object.__setattr__(self, "data", frozen(self.data))
 
     @property
     def dim(self) -> int:

@@ -8,8 +8,8 @@ A case's ``[pressure_solver] type`` names its stepper in ``STEPPERS``:
 
 A stepper is built from the case's pressure_solver table, the rest density (kg/m^3), the spacing (m),
 the density kernel, the dimension, the time integrator's name and the parts a variant compiles for it
-(``Variant.stepper_parts``), and then only asked for what ``Stepper`` declares (after SPlisHSPlasH's
-TimeStep subclasses, one per pressure solver).
+(``Variant.stepper_parts``: DFSPH's operators, reference.steppers.dfsph_operators), and then only asked
+for what ``Stepper`` declares (after SPlisHSPlasH's TimeStep subclasses, one per pressure solver).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 from .dfsph import DivergenceFreeSPH
+from .dfsph_operators import DFSPHOperators
 from .weakly_compressible import WeaklyCompressible
 
 
@@ -40,4 +41,4 @@ class Stepper(Protocol):
 
 STEPPERS: dict[str, type] = {cls.name: cls for cls in (WeaklyCompressible, DivergenceFreeSPH)}
 
-__all__ = ["STEPPERS", "Stepper", "DivergenceFreeSPH", "WeaklyCompressible"]
+__all__ = ["STEPPERS", "Stepper", "DFSPHOperators", "DivergenceFreeSPH", "WeaklyCompressible"]

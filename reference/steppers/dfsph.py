@@ -59,6 +59,7 @@ import numpy as np
 
 from ..params import Param, positive
 from ..smoothing_kernels import lattice_neighbours
+from .dfsph_operators import DFSPHOperators
 
 PARAMETERS = {
     "type": Param("str", "weakly_compressible", doc="weakly_compressible (an equation of state and a pressure "
@@ -160,12 +161,12 @@ class DivergenceFreeSPH:
     """The DFSPH stepper (reference.steppers.Stepper): the solver's settings and its own state between
     steps (the warm-start kappas, iteration counts).
 
-    The pair sums it needs are operators of the step context (``StepContext.dfsph_density``,
-    ``dfsph_factor_sums``, ``velocity_divergence``, ``stiffness_acceleration``), so a variant's context
-    compiles them and this iteration logic is the same in every variant. ``parts``: what a variant
-    supplies through its protocol (``Variant.stepper_parts``): ``jacobi``, a compiled twin of the Jacobi
-    loop, ``jacobi(ctx, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations,
-    max_iterations)``, returning what ``_solve`` returns (or None: this loop runs)."""
+    The pair sums it needs are its operators on one step's context (reference.steppers.dfsph_operators:
+    the density, the factor sums, the velocity divergence, the stiffness acceleration), made once a step
+    by ``operators(ctx)``; so a variant compiles them and this iteration logic is the same in every
+    variant. ``parts``: what a variant supplies through its protocol (``Variant.stepper_parts``):
+    ``operators``, a factory of ctx giving operators of DFSPHOperators' interface (their ``jacobi``, when
+    not None, a compiled twin of ``_solve``'s loop returning what it returns, or None: this loop runs)."""
 
     name = "dfsph"
     incompressible = True
@@ -173,7 +174,7 @@ class DivergenceFreeSPH:
 
     def __init__(self, params: dict, rest_density: float, spacing: float, density_kernel, dim: int,
                  integrator: str = "symplectic_euler", parts: dict | None = None):
-        self.compiled_jacobi = (parts or {}).get("jacobi")
+        self.operators = (parts or {}).get("operators", DFSPHOperators)  # ctx -> this step's operators
         self.rest_density = float(rest_density)  # rho0, kg/m^3
         self.spacing = float(spacing)  # d of the CFL rule, m
         self.eta = params["density_error"] / 100.0
@@ -209,45 +210,44 @@ class DivergenceFreeSPH:
                               "density_solve": 0.0, "update": 0.0}  # wall seconds of each part of a step
 
     # -- the pieces of one step -------------------------------------------------------------------
-    def factors(self, ctx) -> np.ndarray:
+    def factors(self, ops) -> np.ndarray:
         """alpha_i (BK17 eq. 11) on fluid rows, 0 on walls and where the denominator vanishes; m^(d+2)/kg."""
-        denominator, _ = ctx.dfsph_factor_sums
-        rho = ctx.dfsph_density
+        denominator, _ = ops.factor_sums
+        rho = ops.density
         alpha = np.zeros_like(rho)
-        ok = ctx.state.fluid & (denominator > 0.0)
+        ok = ops.state.fluid & (denominator > 0.0)
         alpha[ok] = rho[ok] / denominator[ok]
         return alpha
 
-    def pressure_acceleration(self, ctx, kappa: np.ndarray, body_force: bool) -> np.ndarray:
+    def pressure_acceleration(self, ops, kappa: np.ndarray, body_force: bool) -> np.ndarray:
         """a^p (m/s^2) of the stiffness ``kappa`` (fluid rows): fluid k = kappa / rho; walls k = p_w / rho0^2
         with p_w >= 0 the wall model's extrapolation of the fluid pressure p = rho kappa (Adami eq. 27,
         with its body-force term when ``body_force``; rho_w = rho0, the incompressible EOS^-1)."""
-        rho = ctx.dfsph_density
-        fluid = ctx.state.fluid
+        rho = ops.density
+        fluid = ops.state.fluid
         k = np.where(fluid, kappa / rho, 0.0)
-        if not np.all(fluid) and ctx.settings.boundary is not None:
-            p_wall = ctx.dfsph_wall_pressure(np.where(fluid, rho * kappa, 0.0), body_force)
+        if not np.all(fluid) and ops.ctx.settings.boundary is not None:
+            p_wall = ops.wall_pressure(np.where(fluid, rho * kappa, 0.0), body_force)
             k = np.where(fluid, k, np.maximum(p_wall, 0.0) / self.rest_density**2)
-        return ctx.stiffness_acceleration(k)
+        return ops.stiffness_acceleration(k)
 
-    def _solve(self, ctx, kind, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
-        """The relaxed Jacobi loop shared by both solves, on ``ctx.state.velocity`` (in place): with v0 the
+    def _solve(self, ops, kind, kappa, active, body_force, dt, residual, tolerance, min_iterations, max_iterations):
+        """The relaxed Jacobi loop shared by both solves, on ``ops.state.velocity`` (in place): with v0 the
         velocity before any pressure, v(kappa) = v0 + dt a^p(kappa); ``residual(v, kappa)`` returns (the
         source term s_i whose update is kappa_i += omega s_i alpha_i, the mean complementarity error).
         ``kind`` ("density" or "divergence") names the residual for a variant's compiled twin of this loop
-        (``compiled_jacobi``, e.g. variants/numba/dfsph.py: the same iteration, held to this one by tests).
+        (``ops.jacobi``, e.g. variants/numba/dfsph.py: the same iteration, held to this one by tests).
         Returns (kappa, iterations, error)."""
-        if self.compiled_jacobi is not None:
-            out = self.compiled_jacobi(ctx, self, kind, kappa, active, body_force, dt, tolerance, min_iterations,
-                                       max_iterations)
+        if ops.jacobi is not None:
+            out = ops.jacobi(self, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations)
             if out is not None:
                 return out
-        st = ctx.state
+        st = ops.state
         alpha = self.alpha
         v0 = st.velocity.copy()
         iterations = 0
         while True:
-            v = v0 + dt * self.pressure_acceleration(ctx, kappa, body_force) if np.any(kappa) else v0
+            v = v0 + dt * self.pressure_acceleration(ops, kappa, body_force) if np.any(kappa) else v0
             source, error = residual(v, kappa)
             if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
                 break
@@ -256,20 +256,20 @@ class DivergenceFreeSPH:
         st.velocity[:] = v
         return kappa, iterations, error
 
-    def correct_divergence(self, ctx, dt: float) -> None:
-        """BK17 Algorithm 2 on ``ctx.state.velocity`` (in place), dt the previous step (the paper's)."""
-        st = ctx.state
+    def correct_divergence(self, ops, dt: float) -> None:
+        """BK17 Algorithm 2 on ``ops.state.velocity`` (in place), dt the previous step (the paper's)."""
+        st = ops.state
         fluid = st.fluid
         n_fluid = max(int(fluid.sum()), 1)
-        _, counts = ctx.dfsph_factor_sums
+        _, counts = ops.factor_sums
         active = fluid & (counts >= self.min_neighbours)
         kappa_v = np.zeros(st.n) if self.kappa_v is None else np.where(active, self.warm_start * self.kappa_v, 0.0)
 
         def residual(v, kappa_v):
-            rate = ctx.velocity_divergence(v)  # D rho_i / Dt, kg/m^3/s
+            rate = ops.velocity_divergence(v)  # D rho_i / Dt, kg/m^3/s
             return rate / dt, complementarity_error(rate[active], kappa_v[active]) * dt * active.sum() / n_fluid
 
-        kappa_v, iterations, error = self._solve(ctx, "divergence", kappa_v, active, False, dt, residual,
+        kappa_v, iterations, error = self._solve(ops, "divergence", kappa_v, active, False, dt, residual,
                                                  self.eta_v * self.rest_density, 1, self.max_iterations_v)
         self.kappa_v, self.iterations_v = kappa_v, iterations
         self.total_iterations_v += iterations
@@ -277,25 +277,25 @@ class DivergenceFreeSPH:
         self.worst_divergence_error = max(self.worst_divergence_error, self.last_divergence_error)
         self.capped_divergence += iterations >= self.max_iterations_v and error > self.eta_v * self.rest_density
 
-    def correct_density(self, ctx, dt: float) -> None:
-        """BK17 Algorithm 3 on ``ctx.state.velocity`` = v* (in place)."""
-        st = ctx.state
+    def correct_density(self, ops, dt: float) -> None:
+        """BK17 Algorithm 3 on ``ops.state.velocity`` = v* (in place)."""
+        st = ops.state
         fluid = st.fluid
-        rho, rho0 = ctx.dfsph_density, self.rest_density
+        rho, rho0 = ops.density, self.rest_density
         if self.kappa is None:  # the first step: zero, or the weight of a fluid at rest (initial_pressure)
             kappa = self.first_kappa if self.first_kappa is not None else np.zeros(st.n)
         else:
             kappa = np.where(fluid, self.warm_start * self.kappa, 0.0)
 
         def residual(v, kappa):
-            rho_star = rho + dt * ctx.velocity_divergence(v)  # eq. 12
+            rho_star = rho + dt * ops.velocity_divergence(v)  # eq. 12
             source = (rho_star - rho0) / dt**2
             if self.source_filter == "linear_fit":  # its part no pressure can close removed (module doc),
-                source = ctx.linear_fit @ source  # and the error judged is the part the solve closes
+                source = ops.apply_linear_fit(source)  # and the error judged is the part the solve closes
                 return source, complementarity_error((source * dt**2)[fluid], kappa[fluid])
             return source, complementarity_error(rho_star[fluid] - rho0, kappa[fluid])
 
-        kappa, iterations, error = self._solve(ctx, "density", kappa, fluid, True, dt, residual, self.eta * rho0,
+        kappa, iterations, error = self._solve(ops, "density", kappa, fluid, True, dt, residual, self.eta * rho0,
                                                self.min_iterations, self.max_iterations)
         self.kappa, self.iterations = kappa, iterations
         self.total_iterations += iterations
@@ -326,6 +326,7 @@ class DivergenceFreeSPH:
 
         state = sim.state
         ctx = sim.context_class(state, sim.settings)
+        ops = self.operators(ctx)
         phase = self.phase_seconds
         t0 = perf_counter()
         ctx.prepare_neighbours()
@@ -334,11 +335,11 @@ class DivergenceFreeSPH:
         if self.kappa is None and self.initial_pressure == "hydrostatic":
             g = sum((e.g * e.factor(state.time) for e in sim.effects if e.name == "gravity"), np.zeros(state.dim))
             self.first_kappa = hydrostatic_kappa(state.position, state.fluid, g, self.spacing)
-        self.alpha = self.factors(ctx)
+        self.alpha = self.factors(ops)
         t2 = perf_counter()
         phase["factors"] += t2 - t1
         if self.divergence_solve:
-            self.correct_divergence(ctx, self.last_dt or self._first_dt(sim))
+            self.correct_divergence(ops, self.last_dt or self._first_dt(sim))
         t3 = perf_counter()
         phase["divergence_solve"] += t3 - t2
         seconds = t3 - t0
@@ -349,15 +350,15 @@ class DivergenceFreeSPH:
         state.velocity += dt * a  # v* (a is zero on walls)
         t4 = perf_counter()
         phase["non_pressure"] += t4 - t3
-        self.correct_density(ctx, dt)
+        self.correct_density(ops, dt)
         t5 = perf_counter()
         phase["density_solve"] += t5 - t4
         seconds += t5 - t4  # the step profile's share of the solves (search, factors, both solves)
         sim.stats.effect_seconds[self.name] = sim.stats.effect_seconds.get(self.name, 0.0) + seconds
         integrate_scalar(sim, ctx, dt)
-        state.density = ctx.dfsph_density.copy()
+        state.density = ops.density.copy()
         if sim.settings.density_form == "continuity":  # rho^{n+1} = rho^n + dt D rho/Dt (v^{n+1}): the solve's rho*
-            state.density += dt * ctx.velocity_divergence(state.velocity)
+            state.density += dt * ops.velocity_divergence(state.velocity)
         state.density[~state.fluid] = ctx.density[~state.fluid]  # the wall model's, as without the solver
         state.pressure = np.where(state.fluid, state.density * (self.kappa + (self.kappa_v if self.kappa_v is not None
                                                                              else 0.0)), ctx.pressure)

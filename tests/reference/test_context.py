@@ -4,6 +4,7 @@ import numpy as np
 
 from skelsph.build import build
 from skelsph.case import load_case
+from skelsph.schema import Case, thawed
 from reference.integrate import evaluate_accelerations
 
 
@@ -29,10 +30,11 @@ def test_case_without_surface_tension_never_builds_the_colour_field():
 
 
 def test_each_shared_quantity_is_built_at_most_once_per_step():
-    case = load_case("dam_break_2d", overrides={})
-    case.data["effects"].append({"type": "surface_tension_mueller2003", "surface_tension": 0.07, "threshold": 0.3,
-                                 "curvature": "mueller2003", "divergence": "tangential", "normalise_delta": False})
-    sim = build(case)
+    base = load_case("dam_break_2d", overrides={})
+    data = thawed(base.data)  # a resolved case is read-only: a changed one is a new Case
+    data["effects"].append({"type": "surface_tension_mueller2003", "surface_tension": 0.07, "threshold": 0.3,
+                            "curvature": "mueller2003", "divergence": "tangential", "normalise_delta": False})
+    sim = build(Case(base.name, base.file, base.tier, data))
     _, ctx = evaluate_accelerations(sim, sim.state)
     for name in set(ctx.computed):
         assert ctx.computed.count(name) == 1, name

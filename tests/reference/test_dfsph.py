@@ -20,20 +20,20 @@ def _system(case_overrides=None):
     solve on the fluid rows (A kappa = the density change, per dt^2, under the pressure of kappa;
     walls held at kappa = 0, i.e. body_force off and no wall pressure)."""
     sim = build(load_case(CASE, overrides=case_overrides or {}))
-    ctx = sim.context_class(sim.state, sim.settings)
+    ops = sim.pressure_solver.operators(sim.context_class(sim.state, sim.settings))
     fluid = np.flatnonzero(sim.state.fluid)
-    rho = ctx.dfsph_density
+    rho = ops.density
     columns = []
     for i in fluid:
         k = np.zeros(sim.state.n)
         k[i] = 1.0 / rho[i]
-        columns.append(-ctx.velocity_divergence(ctx.stiffness_acceleration(k))[fluid])  # dt = 1
-    return sim, ctx, np.array(columns).T, fluid
+        columns.append(-ops.velocity_divergence(ops.stiffness_acceleration(k))[fluid])  # dt = 1
+    return sim, ops, np.array(columns).T, fluid
 
 
 def test_alpha_is_the_inverse_diagonal_and_the_lattice_bound_holds():
-    sim, ctx, A, fluid = _system()
-    alpha = sim.pressure_solver.factors(ctx)[fluid]
+    sim, ops, A, fluid = _system()
+    alpha = sim.pressure_solver.factors(ops)[fluid]
     assert np.allclose(np.diag(A) * alpha, 1.0, rtol=1e-12)  # BK17 eq. 11: the solve's own diagonal
     lam = np.linalg.eigvals(A * alpha[:, None]).real.max()
     bound = jacobi_lambda_max(make_kernel("wendland_c2", 0.08, 2), 0.02, 2)
@@ -64,15 +64,15 @@ def test_density_solve_removes_the_compression(source_filter):
     sim = build(load_case(CASE, overrides={"pressure_solver.max_iterations": 3000,  # eta = 0.01 %
                                            "pressure_solver.source_filter": source_filter}))
     st = _compressing(sim)
-    ctx = sim.context_class(st, sim.settings)
+    ops = sim.pressure_solver.operators(sim.context_class(st, sim.settings))
     solver = sim.pressure_solver
-    solver.alpha = solver.factors(ctx)
+    solver.alpha = solver.factors(ops)
     dt, rho0 = 0.005, 1000.0
     f = st.fluid
-    fit = ctx.linear_fit if source_filter == "linear_fit" else sp.identity(st.n)
-    before = np.maximum(fit @ (ctx.dfsph_density + dt * ctx.velocity_divergence(st.velocity) - rho0), 0.0)[f].mean()
-    solver.correct_density(ctx, dt)
-    after = np.maximum(fit @ (ctx.dfsph_density + dt * ctx.velocity_divergence(st.velocity) - rho0), 0.0)[f].mean()
+    fit = ops.linear_fit if source_filter == "linear_fit" else sp.identity(st.n)
+    before = np.maximum(fit @ (ops.density + dt * ops.velocity_divergence(st.velocity) - rho0), 0.0)[f].mean()
+    solver.correct_density(ops, dt)
+    after = np.maximum(fit @ (ops.density + dt * ops.velocity_divergence(st.velocity) - rho0), 0.0)[f].mean()
     assert before > 1.0  # kg/m^3: the falling fluid compresses against the floor
     assert after <= 1e-4 * rho0 and solver.iterations < 3000  # the compression is within eta
     assert np.all(solver.kappa >= 0.0)  # no tension
@@ -84,14 +84,14 @@ def test_divergence_solve_removes_the_divergence():
     sim = build(load_case(CASE, overrides={"pressure_solver.divergence_error": 0.01,
                                            "pressure_solver.max_iterations_divergence": 3000}))
     st = _compressing(sim)
-    ctx = sim.context_class(st, sim.settings)
+    ops = sim.pressure_solver.operators(sim.context_class(st, sim.settings))
     solver = sim.pressure_solver
-    solver.alpha = solver.factors(ctx)
+    solver.alpha = solver.factors(ops)
     dt = 0.005
     f = st.fluid
-    before = np.maximum(ctx.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
-    solver.correct_divergence(ctx, dt)
-    after = np.maximum(ctx.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
+    before = np.maximum(ops.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
+    solver.correct_divergence(ops, dt)
+    after = np.maximum(ops.velocity_divergence(st.velocity), 0.0)[f].mean() * dt
     assert before > 1.0 and after <= 1e-4 * 1000.0
 
 
@@ -99,10 +99,10 @@ def test_a_solve_with_the_wrong_sign_does_not_converge():
     # deliberately wrong physics: a solver whose kappa pulls instead of pushes leaves the compression
     sim = build(load_case(CASE, overrides={"pressure_solver.max_iterations": 200}))
     st = _compressing(sim)
-    ctx = sim.context_class(st, sim.settings)
+    ops = sim.pressure_solver.operators(sim.context_class(st, sim.settings))
     solver = sim.pressure_solver
-    solver.alpha = -solver.factors(ctx)
-    solver.correct_density(ctx, 0.005)
+    solver.alpha = -solver.factors(ops)
+    solver.correct_density(ops, 0.005)
     assert solver.iterations == 200 and solver.last_density_error > 1e-3
 
 

@@ -9,6 +9,7 @@ import scipy.sparse as sp
 
 from reference.linear_fit import MAX_CONDITION, linear_fit_matrix
 from reference.smoothing_kernels import make_kernel
+from reference.steppers.dfsph_operators import DFSPHOperators
 from skelsph.build import build
 from skelsph.case import load_case
 
@@ -25,7 +26,7 @@ def test_a_linear_field_is_reproduced_at_every_fluid_particle(name):
     st, ctx = _column(name)
     x = st.position
     field = 3.0 + 2.0 * x[:, 0] - 5.0 * x[:, -1]  # any linear field (e.g. the hydrostatic pressure)
-    fitted = ctx.linear_fit @ field
+    fitted = DFSPHOperators(ctx).linear_fit @ field
     assert np.abs(fitted - field)[st.fluid].max() <= 1e-12 * np.abs(field).max()
     assert np.all(fitted[~st.fluid] == 0.0)
     shepard = ctx.density_kernel  # the Shepard average is not exact at the walls and the surface
@@ -45,7 +46,7 @@ def test_the_checkerboard_is_averaged_away_inside_the_fluid(name):
     st, ctx = _column(name)
     x = st.position
     board = np.where(st.fluid, (-1.0) ** np.floor(x / CASES[name]).astype(int).sum(axis=1), 0.0)
-    fitted = ctx.linear_fit @ board
+    fitted = DFSPHOperators(ctx).linear_fit @ board
     h = ctx.density_kernel.support_radius
     lo, hi = x[st.fluid].min(axis=0), x[st.fluid].max(axis=0)
     inside = st.fluid & np.all((x > lo + h) & (x < hi - h), axis=1)

@@ -1,6 +1,6 @@
-"""Accuracy that converges: the error of the hydrostatic column and of Poiseuille flow falls from the
-coarse to the fine tier (resolution 2x apart), and the hydrostatic column passes its fine-tier gates
-(the case file's), with the compiled variant. The full studies are `skelsph converge`."""
+"""Accuracy that converges: the error of the hydrostatic column and of Poiseuille flow falls as the
+resolution doubles, with the compiled variant. The fine tiers' gates run in `skelsph report --tier fine`
+and the full studies in `skelsph converge`."""
 
 import numpy as np
 import pytest
@@ -34,22 +34,26 @@ def _run(name, tier, tmp_path):
                     progress=False)
 
 
-@pytest.mark.slow(seconds=70)
+@pytest.mark.slow(seconds=15)
 def test_hydrostatic_column_converges(tmp_path):
-    """Both tiers pass every gate of the case file (the coarse run is also the case's whole-case check),
-    the mean pressure error falls from H/dx = 25 to 50, and the interior's worst particle is within
-    issue 44's 0.3 % of rho0 g H at the fine tier (the case file's gate). That worst particle is in the
-    first fluid row above the floor, whose wall bias falls slowly with resolution, so it is bounded
-    rather than required to fall (docs/notes/cases/hydrostatic_column_2d.md)."""
-    coarse, fine = _run("hydrostatic_column_2d", "coarse", tmp_path), _run("hydrostatic_column_2d", "fine", tmp_path)
-    for run in (coarse, fine):
-        gated = {k for k, v in run["metrics"].items() if v["tolerance"] is not None}
-        assert {"pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings"} <= gated
-        assert run["passed"], {k: v for k, v in run["metrics"].items() if v["passed"] is False}
-        assert run["variant"] == "numba" and run["wall_crossings"] == 0
+    """The coarse tier passes every gate of the case file (it is also the case's whole-case check), and
+    the mean pressure error falls from H/dx = 12.5 (twice the coarse spacing) to the coarse tier's 25.
+    The fine tier (H/dx = 50) holds the interior's worst particle to issue 44's 0.3 % of rho0 g H (the
+    case file's fine gate); it runs in `skelsph report --tier fine`, not here: the worst particle is in
+    the first fluid row above the floor, whose wall bias falls slowly with resolution
+    (docs/notes/cases/hydrostatic_column_2d.md)."""
+    coarse = _run("hydrostatic_column_2d", "coarse", tmp_path)
+    coarser = run_case(load_case("hydrostatic_column_2d", tier="coarse",
+                                 overrides={"sph.spacing": 2 * load_case("hydrostatic_column_2d").spacing}),
+                       tmp_path / "coarser", variant="numba", fallback=True, progress=False)
+    gated = {k for k, v in coarse["metrics"].items() if v["tolerance"] is not None}
+    assert {"pressure_l1", "pressure_linf_interior", "bottom_pressure_error", "max_speed", "wall_crossings"} <= gated
+    assert coarse["passed"], {k: v for k, v in coarse["metrics"].items() if v["passed"] is False}
+    assert coarse["variant"] == "numba" and coarse["wall_crossings"] == 0
     assert coarse["metrics"]["pressure_l1"]["tolerance"]["max"] <= 0.01
-    assert fine["metrics"]["pressure_l1"]["value"] < coarse["metrics"]["pressure_l1"]["value"]
-    assert fine["metrics"]["pressure_linf_interior"]["tolerance"]["max"] == 0.003  # passed above
+    assert coarse["metrics"]["pressure_l1"]["value"] < coarser["metrics"]["pressure_l1"]["value"]
+    fine_gates = load_case("hydrostatic_column_2d", tier="fine")["validation"]["tolerances"]
+    assert fine_gates["pressure_linf_interior"]["max"] == 0.003 and fine_gates["pressure_l1"]["max"] == 0.003
 
 
 @pytest.mark.slow(seconds=30)

@@ -515,7 +515,7 @@ def test_labels_say_which_code_ran_each_effect():
 
 @pytest.mark.parametrize("name", ["hydrostatic_column_2d_dfsph", "dam_break_2d_dfsph"])
 def test_dfsph_steps_match_the_reference(name):
-    """The DFSPH solves (reference.steppers.dfsph) on the compiled operators of NumbaStepContext: one step to
+    """The DFSPH solves (reference.steppers.dfsph) on the compiled operators (variants/numba/dfsph_operators.py): one step to
     rtol 1e-10, then 20 steps (each tens of Jacobi iterations, every one a function of the last) within
     the many-step tolerance, with the same iteration counts."""
     case = load_case(name, tier="coarse")

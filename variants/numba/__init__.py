@@ -8,10 +8,10 @@ compiled class (heat conduction, ...) refuses the case with a message naming it,
 set: then the reference implementation runs it (on the numba neighbour lists) and ``implementations``
 records which code ran each effect. The Adami 2012 wall
 fields and the domain box are compiled too (``adapt_constraints``); the EOS and the integrators are the
-reference's in every variant. The DFSPH solver (reference.steppers.dfsph) is the reference's too, but its Jacobi
-loop runs compiled (``dfsph.py``; ``STEPPER_PARTS`` hands it to the stepper through the Variant
-protocol, ``NumbaStepContext.dfsph_jacobi``): the same iteration,
-agreeing with the reference's to rounding and taking the same iterations.
+reference's in every variant. The DFSPH solver (reference.steppers.dfsph) is the reference's too, but its operators
+and Jacobi loop run compiled (``dfsph_operators.py``, ``dfsph.py``; ``STEPPER_PARTS`` hands them to the
+stepper through the Variant protocol): the same iteration, agreeing with the reference's to rounding
+and taking the same iterations.
 """
 
 from __future__ import annotations

@@ -1,11 +1,10 @@
 """NumbaStepContext: the reference StepContext with the neighbour search, the summation density, the
-continuity density rate, the Adami 2012 wall fields (pressure, density, no-slip velocity) and the
-operators of the DFSPH solves (stiffness-factor sums, velocity divergence, stiffness acceleration over
-kernel gradients stored once a step, and the solves' whole Jacobi loop, ``dfsph_jacobi``) done by
+continuity density rate and the Adami 2012 wall fields (pressure, density, no-slip velocity) done by
 compiled loops over the Verlet candidate rows (``lists``; each loop skips the candidates beyond the
 support); formulas and sources as in reference.context and reference.boundaries. The EOS is the
 reference's. ``pairs`` (the reference's Pairs) is built from exact CSR lists only when a reference
-effect asks for it (fallback), so such an effect sees exactly what it would in the reference."""
+effect asks for it (fallback), so such an effect sees exactly what it would in the reference. The DFSPH
+solver's operators on this context are variants/numba/dfsph_operators.py."""
 
 from __future__ import annotations
 
@@ -17,11 +16,9 @@ import numpy as np
 from reference.context import StepContext
 
 from reference.boundaries import BoundaryAdami2012
-from reference.linear_fit import MAX_CONDITION
 
 from .jit import njit, njit_parallel, prange
 from .kernels import gradient_factor, kernel_args, laplacian, laplacian_args, value
-from .dfsph import jacobi_velocity, linear_fit_apply, linear_fit_weights, residual, setup, update, wall_weights
 from .neighbours import CSR, PairLists, VerletLists, pair_offset, sum_thread_copies, sum_thread_copies_1d
 
 
@@ -276,45 +273,6 @@ def colour_sums_symmetric(lists, rows, fluid, volume, kernel, lid, laplacian_nor
             sum_thread_copies_1d(Lp, own * laplacian(lid, laplacian_norm, support, dim, 0.0)))
 
 
-@njit_parallel
-def divergence_stored(offsets, end, nbr, rows, mass, v, g):
-    """sum_j m_j (v_i - v_j) . grad_i W_ij over the stored pairs (rows offsets[i]:end[i]), fluid rows; kg/m^3/s."""
-    n, d = len(offsets) - 1, g.shape[1]
-    out = np.zeros(n)
-    for row in prange(len(rows)):
-        i = rows[row]
-        s = 0.0
-        for q in range(offsets[i], end[i]):
-            j = nbr[q]
-            dot = (v[i, 0] - v[j, 0]) * g[q, 0] + (v[i, 1] - v[j, 1]) * g[q, 1]
-            if d == 3:
-                dot += (v[i, 2] - v[j, 2]) * g[q, 2]
-            s += mass[j] * dot
-        out[i] = s
-    return out
-
-
-@njit_parallel
-def stiffness_acceleration_stored(offsets, end, nbr, rows, mass, kr, g):
-    """a_i = -sum_j m_j (k_i + k_j) grad_i W_ij over the stored pairs (rows offsets[i]:end[i]), fluid rows; m/s^2."""
-    n, d = len(offsets) - 1, g.shape[1]
-    a = np.zeros((n, d))
-    for row in prange(len(rows)):
-        i = rows[row]
-        a0, a1, a2 = 0.0, 0.0, 0.0
-        for q in range(offsets[i], end[i]):
-            f = -mass[nbr[q]] * (kr[i] + kr[nbr[q]])
-            a0 += f * g[q, 0]
-            a1 += f * g[q, 1]
-            if d == 3:
-                a2 += f * g[q, 2]
-        a[i, 0] = a0
-        a[i, 1] = a1
-        if d == 3:
-            a[i, 2] = a2
-    return a
-
-
 @njit
 def max_fluid_norm(vectors, fluid):
     """max_i |vectors_i| over fluid rows (the reference's sum of squares, then the root of the largest)."""
@@ -347,7 +305,7 @@ class NumbaStepContext(StepContext):
         """This evaluation's neighbour candidates, from the simulation's Verlet lists (owned by its context
         class, ``for_simulation``; rebuilt when the particles have moved far enough). A context of the bare
         class searches afresh."""
-        self._mark("pairs")
+        self.mark("pairs")
         s = self.settings
         st = self.state
         active = None if np.all(st.fluid) else st.fluid
@@ -374,7 +332,7 @@ class NumbaStepContext(StepContext):
     @cached_property
     def colour_field(self):
         """Compiled reference.context.StepContext.colour_field (poly6 colour kernel)."""
-        self._mark("colour_field")
+        self.mark("colour_field")
         st = self.state
         kernel = self.settings.colour_kernel
         volume = st.mass / self.density
@@ -385,18 +343,20 @@ class NumbaStepContext(StepContext):
                            *laplacian_args(kernel)[:2], kernel.dim)
 
     @cached_property
-    def _density_pressure(self):
-        self._mark("density")
+    def summation_density(self):
+        """Compiled reference.context.StepContext.summation_density (the half lists, or full rows)."""
+        self.mark("summation_density")
         st = self.state
-        if self.settings.density_form == "continuity":
-            rho = st.density.copy()
-        elif "dfsph_density" in self.__dict__:  # the same sum, already made by the DFSPH solver this step
-            rho = self.dfsph_density.copy()
-        elif self.symmetric_density:
-            rho = summation_density_symmetric(self.lists.half_args, self.fluid_rows, st.mass,
-                                              kernel_args(self.density_kernel), numba.get_num_threads())
-        else:
-            rho = summation_density(self.lists.args, st.mass, kernel_args(self.density_kernel))
+        if self.symmetric_density:
+            return summation_density_symmetric(self.lists.half_args, self.fluid_rows, st.mass,
+                                               kernel_args(self.density_kernel), numba.get_num_threads())
+        return summation_density(self.lists.args, st.mass, kernel_args(self.density_kernel))
+
+    @cached_property
+    def _density_pressure(self):
+        self.mark("density")
+        st = self.state
+        rho = st.density.copy() if self.settings.density_form == "continuity" else self.summation_density.copy()
         p = self.eos.pressure(rho)
         b = self.settings.boundary
         if b is not None and not np.all(st.fluid):
@@ -429,7 +389,7 @@ class NumbaStepContext(StepContext):
 
     @cached_property
     def density_rate(self):
-        self._mark("density_rate")
+        self.mark("density_rate")
         st = self.state
         delta = self.settings.density_diffusion
         smoothing_length = self.settings.smoothing_length
@@ -454,7 +414,7 @@ class NumbaStepContext(StepContext):
     @cached_property
     def viscous_velocity(self):
         """Adami eqs. 22-23: walls 2 v_w - v^_w with v^_w = sum_f v_f W / sum_f W (no-slip)."""
-        self._mark("viscous_velocity")
+        self.mark("viscous_velocity")
         b, st = self.settings.boundary, self.state
         if b is None or np.all(st.fluid):
             return st.velocity
@@ -469,100 +429,3 @@ class NumbaStepContext(StepContext):
         has = (~st.fluid) & (sum_w > 0.0)
         out[has] = 2.0 * st.velocity[has] - sum_v[has] / sum_w[has, None]
         return out
-
-    # ---- operators of reference.steppers.dfsph (formulas in reference.context) ---------------------------------
-    @cached_property
-    def _dfsph_setup(self):
-        """rho, the factor sums and the stored pairs of this step in one compiled pass (``dfsph.setup``)."""
-        st = self.state
-        return setup(self.lists.args, st.fluid, st.mass, kernel_args(self.density_kernel))
-
-    @cached_property
-    def dfsph_density(self):
-        self._mark("dfsph_density")
-        rho = self._dfsph_setup[0]
-        if self.settings.density_form == "continuity":  # the integrated density on fluid rows (reference)
-            rho = rho.copy()
-            rho[self.state.fluid] = self.state.density[self.state.fluid]
-        return rho
-
-    @cached_property
-    def _linear_fit_weights(self):
-        """reference.linear_fit on the stored pairs (``dfsph.linear_fit_weights``)."""
-        self._mark("linear_fit")
-        off, end, nbr, _ = self.dfsph_pairs
-        _, _, x, wrap, length, _ = self.lists.args
-        return linear_fit_weights(off, end, nbr, x, wrap, length, self.fluid_rows, self.state.fluid,
-                                  kernel_args(self.density_kernel), MAX_CONDITION)
-
-    def apply_linear_fit(self, f):
-        """reference.context.linear_fit @ f, compiled."""
-        off, end, nbr, _ = self.dfsph_pairs
-        return linear_fit_apply(off, end, nbr, self.fluid_rows, *self._linear_fit_weights, np.ascontiguousarray(f))
-
-    @cached_property
-    def dfsph_factor_sums(self):
-        self._mark("dfsph_factors")
-        return self._dfsph_setup[1], self._dfsph_setup[2]
-
-    @cached_property
-    def dfsph_pairs(self):
-        """(offsets, end, j, grad W): the fluid rows' pairs within the support, row i at offsets[i]:end[i],
-        with their kernel gradients, computed once a step (``dfsph.setup``; SPlisHSPlasH's precomputeValues)
-        and read by every iteration of the solves instead of evaluating the kernel again (the candidates
-        beyond the support, a third to a half of them with a skin, add 0 and are left out)."""
-        self._mark("dfsph_gradients")
-        _, _, _, end, j, g = self._dfsph_setup
-        return self.lists.offsets, end, j, g
-
-    def velocity_divergence(self, velocity):
-        offsets, end, nbr, g = self.dfsph_pairs
-        return divergence_stored(offsets, end, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(velocity), g)
-
-    def stiffness_acceleration(self, k):
-        offsets, end, nbr, g = self.dfsph_pairs
-        return stiffness_acceleration_stored(offsets, end, nbr, self.fluid_rows, self.state.mass, np.ascontiguousarray(k),
-                                             g)
-
-    def dfsph_jacobi(self, solver, kind, kappa, active, body_force, dt, tolerance, min_iterations, max_iterations):
-        """reference.steppers.dfsph.DivergenceFreeSPH._solve, compiled (variants/numba/dfsph.py); None (the reference
-        loop runs) with a wall model other than Adami's."""
-        st, b = self.state, self.settings.boundary
-        fluid = st.fluid
-        walls = b is not None and not np.all(fluid)
-        if walls and type(b) is not BoundaryAdami2012:
-            return None
-        rho = self.dfsph_density
-        off, end, nbr, g = self.dfsph_pairs
-        x_args = self.lists.args
-        wall_rows = np.flatnonzero(~fluid) if walls else np.zeros(0, np.int64)
-        gravity = np.asarray(b.body_acceleration(st.time) if (walls and body_force) else np.zeros(st.dim), dtype=np.float64)
-        w_off, w_f, w_w, w_c, w_total = wall_weights(x_args, wall_rows, fluid, rho, gravity,
-                                                     kernel_args(self.density_kernel))
-        density = kind == "density"
-        scale = dt**2 if density else dt
-        n_fluid = max(int(fluid.sum()), 1)
-        rows = self.fluid_rows
-        v0 = np.ascontiguousarray(st.velocity, dtype=np.float64).copy()
-        alpha, mass, rho0 = solver.alpha, st.mass, solver.rest_density
-        uniform = bool(len(mass)) and bool(np.all(mass == mass[0]))
-        pairs = (off, end, nbr, g, mass, uniform)
-        wall_terms = (wall_rows, w_off, w_f, w_w, w_c, w_total, rho0**2)
-        iterations = 0
-        while True:
-            v = jacobi_velocity(kappa, rho, rows, wall_terms, pairs, v0, dt) if np.any(kappa) else v0
-            source, err = residual(pairs, v, rows, rho, kappa, dt, rho0, scale, density)
-            if density and solver.source_filter == "linear_fit":  # as the reference: the fitted source and its error
-                source = self.apply_linear_fit(source)
-                e = source * scale
-                err = np.where(kappa > 0.0, np.abs(e), np.maximum(e, 0.0))
-            if density:
-                error = float(err[fluid].mean()) if np.any(fluid) else 0.0
-            else:
-                error = (float(err[active].mean()) if np.any(active) else 0.0) * dt * active.sum() / n_fluid
-            if (iterations >= min_iterations and error <= tolerance) or iterations >= max_iterations:
-                break
-            kappa = update(kappa, source, alpha, solver.omega, active)
-            iterations += 1
-        st.velocity[:] = v
-        return kappa, iterations, error

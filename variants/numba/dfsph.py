@@ -38,7 +38,7 @@ def setup(lists, fluid, mass, kernel):
 
         rho_i           = m_i W(0) + sum_j m_j W_ij, every row              (context.summation_density)
         denominator_i   = |sum_j m_j grad W_ij|^2 + sum_{j fluid} |m_j grad W_ij|^2,
-        neighbours_i    = the count of j within the support, fluid rows   (reference.context dfsph_factor_sums)
+        neighbours_i    = the count of j within the support, fluid rows   (DFSPHOperators.factor_sums)
         (j, grad W_ij)  of the fluid rows' candidates whose gradient is not 0 (beyond the support or r = 0),
                         row i at offsets[i]:end[i] of the candidate-sized arrays, order kept; other rows empty
 

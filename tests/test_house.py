@@ -1,7 +1,9 @@
 """The house rules of the code a newcomer reads first (issue: the house, readable inside), checked on the
 sources: no function in ``skelsph/`` or ``reference/`` over 60 lines, no compiled loop in ``variants/``
-over ten parameters (the neighbour search's internal scan loops excepted, named below), and no module
-importing another's private names."""
+over ten parameters (the neighbour search's internal scan loops excepted, named below), no module
+importing another's private names, no object's attributes copied or probed wholesale through
+``__dict__`` (one place may: a step context adopting a quantity, named below), and a resolved case that
+refuses changes."""
 
 from __future__ import annotations
 
@@ -12,9 +14,11 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 60
 MAX_KERNEL_PARAMETERS = 10
 # the cell-list scan of variants/numba/neighbours.py: its loops carry the grid, the skin and the output
-# buffers through several levels of helpers; they are internal to the search, which the rest calls through
-# PairLists (its args / half_args tuples)
+# buffers through several levels of helpers. Packed into tuples they run slower (a tuple of arrays built in
+# the parallel loop counts its references once per particle), so they stay flat; the rest calls the search
+# through PairLists (its args / half_args tuples)
 SEARCH_INTERNALS = {"_visit", "_scan", "_visit_buffer", "_search"}
+DICT_ALLOWED = {("reference/context.py", "adopt")}  # StepContext.adopt: a lazily built quantity, set once
 
 
 def _functions(folder: str):
@@ -53,3 +57,31 @@ def test_no_module_imports_another_modules_private_names():
                     private += [f"{path.relative_to(ROOT)}: {node.module}.{a.name}" for a in node.names
                                 if a.name.startswith("_") and not a.name.startswith("__")]
     assert not private, private
+
+
+def test_no_object_is_copied_or_probed_through_its_dict():
+    found = []
+    for folder in ("skelsph", "reference", "variants"):
+        for path, node in _functions(folder):
+            uses = [n for n in ast.walk(node) if isinstance(n, ast.Attribute) and n.attr == "__dict__"]
+            if uses and (str(path), node.name) not in DICT_ALLOWED:
+                found.append(f"{path}:{uses[0].lineno} {node.name}")
+    assert not found, found
+
+
+def test_a_resolved_case_refuses_changes_and_thaws_into_a_copy():
+    import copy
+
+    import pytest
+
+    from skelsph.case import load_case
+    from skelsph.schema import thawed
+
+    case = load_case("dam_break_2d")
+    for change in (lambda: case["sph"].update(spacing=1.0), lambda: case["effects"].append({}),
+                   lambda: case.data.pop("time"), lambda: setattr(case, "tier", "fine")):
+        with pytest.raises((TypeError, AttributeError)):
+            change()
+    copied = thawed(case.data)
+    copied["sph"]["spacing"] = 1.0
+    assert case.spacing != 1.0 and copy.deepcopy(case.data) == case.data

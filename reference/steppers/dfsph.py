@@ -333,7 +333,8 @@ class DivergenceFreeSPH:
         t1 = perf_counter()
         phase["neighbours"] += t1 - t0
         if self.kappa is None and self.initial_pressure == "hydrostatic":
-            g = sum((e.g * e.factor(state.time) for e in sim.effects if e.name == "gravity"), np.zeros(state.dim))
+            gravity = sim.effect("gravity")
+            g = gravity.g * gravity.factor(state.time) if gravity is not None else np.zeros(state.dim)
             self.first_kappa = hydrostatic_kappa(state.position, state.fluid, g, self.spacing)
         self.alpha = self.factors(ops)
         t2 = perf_counter()

@@ -202,11 +202,14 @@ def control_force_figure(out: Path) -> Path:
     from skelsph.case import load_case
     from reference.context import StepContext
 
-    sim = build(load_case("sphere_keyframe_2d", tier="coarse"))
+    case = load_case("sphere_keyframe_2d", tier="coarse")
+    run = build(case, "numba", fallback=True)  # the state a third of the way, by the compiled variant (held to
+    target_t = 0.3 * run.time_settings["end"]  # the reference by tests/variants); the force drawn, the reference's
+    while run.state.time < target_t:
+        run.step(target_t)
+    sim = build(case)
+    sim.state = run.state
     eff = sim.effect("skeletal_control")
-    target_t = 0.3 * sim.time_settings["end"]
-    while sim.state.time < target_t:
-        sim.step(target_t)
     st = sim.state
     a = eff.acceleration(StepContext(st, sim.settings))
     sk = eff.motion.state(st.time)[0]

@@ -43,7 +43,8 @@ class ChannelFlowSeries(Validator):
         "body_force": Param("float", 0.0, "m/s^2", "F along x (Poiseuille)"),
         "wall_speed": Param("float", 0.0, "m/s", "V0 of the upper wall (Couette)"),
         "times": Param("floats", doc="three comparison times (s): early, mid, steady"),
-        "grid_cells": Param("floats", [16.0, 32.0, 64.0], doc="py-pde grid sizes across the channel"),
+        "grid_cells": Param("floats", [16.0, 32.0, 64.0], doc="py-pde grid sizes across the channel ([]: no grid "
+                            "solution; its gated metrics then fail as missing)"),
         "grid_backend": Param("str", "auto", doc="py-pde's backend (auto: numba, which compiles each grid's "
                               "stepper, 10-50 s; numpy: no compilation, slower steps)", choices=("auto", "numba", "numpy")),
     }
@@ -94,8 +95,6 @@ class ChannelFlowSeries(Validator):
             "V0": p["wall_speed"], "times": p["times"], "cells": int(n), "backend": p["grid_backend"]}) for n in p["grid_cells"]}
 
     def evaluate(self, sim, history, companions):
-        from skelsph import eulerian
-
         p = self.params
         out = {}
         t_obs = np.array([h["t"] for h in history])
@@ -103,8 +102,20 @@ class ChannelFlowSeries(Validator):
             k = int(np.argmin(np.abs(t_obs - target)))
             h = history[k]
             out[f"rms_error_{label}"], out[f"max_error_{label}"] = self.errors(h["y"], h["u"], h["t"])
-        steady_rms, table = [], []
+        out.update(wall_metrics(sim))
         cells = [int(c) for c in p["grid_cells"]]
+        self.extra = {"grid": []}
+        if cells:
+            out.update(self._grid_metrics(cells, companions))
+        return out
+
+    def _grid_metrics(self, cells, companions) -> dict:
+        """py-pde's errors against the series on each grid, the finest grid's as the grid metrics, and
+        the observed order of the steady RMS error over the grids."""
+        from skelsph import eulerian
+
+        p = self.params
+        out, steady_rms, table = {}, [], []
         for n in cells:
             y, fields, seconds = companions[f"grid_{n}"]
             errs = [self.errors(y + p["wall_y"], u, t) for t, u in fields]
@@ -115,8 +126,7 @@ class ChannelFlowSeries(Validator):
                                      **{f"max_error_{lab}": e[1] for lab, e in zip(TIME_LABELS, errs)}}})
         for label, (rms, mx) in zip(TIME_LABELS, errs):  # the finest grid (the last one solved)
             out[f"grid_rms_error_{label}"], out[f"grid_max_error_{label}"] = rms, mx
-        out["grid_order"] = eulerian.observed_order(cells, steady_rms)
-        out.update(wall_metrics(sim))
+        out["grid_order"] = eulerian.observed_order(cells, steady_rms) if len(cells) > 1 else None
         out["grid_wall_seconds"] = seconds
         self.extra = {"grid": table, "grid_y": (y + p["wall_y"]).tolist(),
                       "grid_profiles": [(t, u.tolist()) for t, u in fields]}
@@ -147,25 +157,29 @@ def channel_flow_figure(runs: list[Path], out: Path) -> Path:
         ax = axes[0][col]
         t_obs = np.array([o["t"] for o in obs])
         yy = np.linspace(wall, wall + L, 200)
-        gy = np.array(info["grid_y"])
-        for k, (target, (tg, ug)) in enumerate(zip(v["times"], info["grid_profiles"])):
+        grid = info.get("grid") or []  # empty: the run solved no grid (validation.grid_cells = [])
+        for k, target in enumerate(v["times"]):
             o = obs[int(np.argmin(np.abs(t_obs - target)))]
             colour = f"C{k}"
             ax.plot(np.array(o["u"]) / u_ref, (np.array(o["y"]) - wall) / L, "o", ms=4, color=colour,
                     label=f"SPH, nu t / L^2 = {o['t'] * nu / L**2:.4g}")
             ax.plot(series(yy, o["t"]) / u_ref, (yy - wall) / L, "-", color=colour, lw=1)
-            ax.plot(np.array(ug) / u_ref, (gy - wall) / L, "x", ms=4, color=colour)
+            if grid:
+                ax.plot(np.array(info["grid_profiles"][k][1]) / u_ref, (np.array(info["grid_y"]) - wall) / L, "x",
+                        ms=4, color=colour)
         ax.plot([], [], "k-", lw=1, label="series (Morris 1997)")
-        ax.plot([], [], "kx", label=f"py-pde, {info['grid'][-1]['cells']} cells")
+        if grid:
+            ax.plot([], [], "kx", label=f"py-pde, {grid[-1]['cells']} cells")
         ax.set_xlabel("u / u_ref")
         ax.set_ylabel("y / L")
         ax.set_title(f"{metrics['case']}", fontsize=10)
         ax.legend(fontsize=7)
         ax = axes[1][col]
-        cells = [g["cells"] for g in info["grid"]]
+        cells = [g["cells"] for g in grid]
         for k, label in enumerate(("early", "mid", "steady")):
-            ax.loglog(cells, [g["errors"][f"rms_error_{label}"] for g in info["grid"]], "s--", color=f"C{k}",
-                      label=f"py-pde {label}")
+            if grid:
+                ax.loglog(cells, [g["errors"][f"rms_error_{label}"] for g in grid], "s--", color=f"C{k}",
+                          label=f"py-pde {label}")
             n_sph = L / case.spacing
             ax.loglog([n_sph], [metrics["metrics"][f"rms_error_{label}"]["value"]], "o", ms=8, color=f"C{k}",
                       label=f"SPH {label}")

@@ -59,10 +59,13 @@ def test_hydrostatic_column_converges(tmp_path):
 @pytest.mark.slow(seconds=30)
 def test_poiseuille_converges(tmp_path):
     """The two coarsest resolutions of the case's study (10 and 20 particles across, 2x apart): the
-    tiers (25 and 50 across) cost a minute more of make test for the same claim."""
+    tiers (25 and 50 across) cost a minute more of make test for the same claim. The SPH side only: each
+    py-pde grid is a compilation."""
     spacings = load_case("poiseuille_2d")["convergence"]["spacings"][:2]
-    coarse, fine = (run_case(load_case("poiseuille_2d", tier=None, overrides={"sph.spacing": s}), tmp_path / f"p{k}",
-                             variant="numba", fallback=True, progress=False) for k, s in enumerate(spacings))
+    no_grid = {"validation.grid_cells": []}  # py-pde's grids are another test's (test_eulerian.py)
+    coarse, fine = (run_case(load_case("poiseuille_2d", tier=None, overrides={"sph.spacing": s, **no_grid}),
+                             tmp_path / f"p{k}", variant="numba", fallback=True, progress=False)
+                    for k, s in enumerate(spacings))
     for when in ("early", "mid", "steady"):
         metric = f"rms_error_{when}"
         assert fine["metrics"][metric]["value"] < coarse["metrics"][metric]["value"], metric

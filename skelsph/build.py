@@ -72,7 +72,7 @@ def fluid_from_control(case: Case, control) -> np.ndarray:
     lo = np.floor(lo / dx) * dx
     hi = np.ceil(hi / dx) * dx
     pts = lattice(lo, hi, dx)
-    rho0 = case["fluid"]["rest_density"]
+    rho0 = case.fluid.rest_density
     rho = control.initial_density(pts)
     spec = case["fluid_from_control"]
     if spec["count"] == "fit":
@@ -163,13 +163,13 @@ def check_memory(case: Case, refuse: bool = True) -> int:
         n += math.prod(max(round((u - l) / dx), 0) for l, u in zip(block["lower"], block["upper"]))
     b = case["boundary"]
     if b is not None and b["walls"]:
-        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
+        layers = b["layers"] or math.ceil(case.sph.support_factor)
         inner = [(u - l) / dx for l, u in zip(b["container_lower"], b["container_upper"])]
         outer = [s + 2 * layers for s in inner]
         n += int(math.prod(outer) - math.prod(inner))
     for ob in case["obstacles"]:
         n += math.prod(max(round((u - l) / dx), 1) for l, u in zip(ob["lower"], ob["upper"]))
-    need = estimated_bytes(n, dim, case["sph"]["support_factor"])
+    need = estimated_bytes(n, dim, case.sph.support_factor)
     limit = memory_limit_bytes()
     if need > limit and refuse:
         raise CaseError(case.file, "sph.spacing", dx,
@@ -185,7 +185,7 @@ def _add_solids(case: Case, fluid: np.ndarray, vel: np.ndarray, dx: float):
     kinds = [np.full(len(fluid), ParticleKind.FLUID, dtype=np.int8)]
     b = case["boundary"]
     if b is not None and b["walls"]:
-        layers = b["layers"] or math.ceil(case["sph"]["support_factor"])
+        layers = b["layers"] or math.ceil(case.sph.support_factor)
         walls = wall_particles(b["container_lower"], b["container_upper"], b["walls"], layers, dx)
         wall_vel = np.zeros((len(walls), dim))
         for side, v in b["wall_velocity"].items():  # moving walls: the particles beyond that face
@@ -213,8 +213,8 @@ def _add_solids(case: Case, fluid: np.ndarray, vel: np.ndarray, dx: float):
 def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0) -> ParticleState:
     dx = case.spacing
     dim = case.dim
-    rho0 = case["fluid"]["rest_density"]
-    rng = np.random.default_rng(case["case"]["seed"])
+    rho0 = case.fluid.rest_density
+    rng = np.random.default_rng(case.case.seed)
     positions, velocities, scalars, factors = [], [], [], []
     if case["fluid_from_control"] is not None:
         pts = fluid_from_control(case, control)
@@ -237,7 +237,7 @@ def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0)
     vel = np.concatenate(velocities) if velocities else np.zeros((0, dim))
     if len(fluid) == 0:
         raise CaseError(case.file, "fluid_blocks", "<blocks>", "the fluid blocks hold no particle at this spacing")
-    lo, hi = np.asarray(case["domain"]["lower"]), np.asarray(case["domain"]["upper"])
+    lo, hi = np.asarray(case.domain.lower), np.asarray(case.domain.upper)
     outside = np.flatnonzero(((fluid < lo) | (fluid > hi)).any(axis=1))
     if len(outside):
         i = int(outside[0])
@@ -249,11 +249,11 @@ def build_state(case: Case, mass: float, control=None, sound_speed: float = 1.0)
     n_rest = len(fluid) - sum(len(s) for s in scalars)
     scalar = np.concatenate(scalars + [np.zeros(n_rest)])
     masses = mass * np.concatenate(factors + [np.ones(n_rest)])
-    return ParticleState(fluid, vel, masses, kind, time=case["time"]["start"], scalar=scalar)
+    return ParticleState(fluid, vel, masses, kind, time=case.time.start, scalar=scalar)
 
 
 def _check_targets_in_domain(case: Case, control) -> None:
-    lo, hi = np.asarray(case["domain"]["lower"]), np.asarray(case["domain"]["upper"])
+    lo, hi = np.asarray(case.domain.lower), np.asarray(case.domain.upper)
     order = np.argsort([k["time"] for k in control.params["keyframes"]], kind="stable")
     for k, sk in zip(order, control.skeletons):
         t_lo, t_hi = sk.target.bounds()
@@ -278,8 +278,8 @@ def _check_published(case: Case, control) -> None:
         if e["type"] not in PUBLISHED_EFFECTS:
             raise CaseError(case.file, f"effects.{e['type']}", e["type"], "the published method's SPH is Müller et "
                             f"al. 2003's ({', '.join(PUBLISHED_EFFECTS)}); name another method in {where}")
-    if case["sph"]["density_kernel"] != "poly6":
-        raise CaseError(case.file, "sph.density_kernel", case["sph"]["density_kernel"],
+    if case.sph.density_kernel != "poly6":
+        raise CaseError(case.file, "sph.density_kernel", case.sph.density_kernel,
                         f"the published method's density kernel is poly6; name another method in {where}")
     solver = (case.data.get("pressure_solver") or {}).get("type", "weakly_compressible")
     if solver != "weakly_compressible":
@@ -330,8 +330,8 @@ def _settings(case: Case, effects: list, density_kernel, eos) -> SPHSettings:
         periodic_lengths=lengths if periodic.any() else None,
         periodic_lower=np.array(dom["lower"]) if periodic.any() else None,
         colour_kernel=make_kernel("poly6", support, dim),
-        density_form=case["sph"]["density"],
-        density_diffusion=case["sph"]["density_diffusion"],
+        density_form=case.sph.density,
+        density_diffusion=case.sph.density_diffusion,
         density_diffusion_gravity=hydrostatic,
     )
 
@@ -350,16 +350,16 @@ def build(case: Case, variant: str = "reference", fallback: bool = False, fit_ca
 
     if fit_cache is None:
         fit_cache = skeleton_cache.fit_cache()  # keyframe fits shared between the processes of a build
-    if case["time"]["step"] == "adaptive" and not case["effects"] and not math.isfinite(case["time"]["max_dt"]):
+    if case.time.step == "adaptive" and not case["effects"] and not math.isfinite(case.time.max_dt):
         raise CaseError(case.file, "time.step", "adaptive", "no effect is declared, so nothing limits an adaptive "
                         "step: set time.step = 'fixed' and time.dt, or time.max_dt")
     dim = case.dim
     sph = case["sph"]
     dx, support = case.spacing, case.support_radius
-    rho0 = case["fluid"]["rest_density"]
+    rho0 = case.fluid.rest_density
     density_kernel = make_kernel(sph["density_kernel"], support, dim)
     mass = rho0 / lattice_sum(density_kernel, dx)
-    eos_params = dict(case["fluid"]["eos"])
+    eos_params = dict(case.fluid.eos)
     eos_cls = EQUATIONS_OF_STATE[eos_params.pop("type")]
     eos = eos_cls(rest_density=rho0, **eos_params)
     info = SimulationInfo(dim=dim, rest_density=rho0, support_radius=support, spacing=dx,
@@ -387,7 +387,7 @@ def build(case: Case, variant: str = "reference", fallback: bool = False, fit_ca
     obstacles = [(np.array(o["lower"]), np.array(o["upper"])) for o in case["obstacles"]]
     walls = None if b is None else (np.array(b["container_lower"]), np.array(b["container_upper"]), b["walls"], obstacles)
     ps = case.data.get("pressure_solver") or {"type": "weakly_compressible"}  # older resolved cases lack it
-    stepper = STEPPERS[ps["type"]](ps, rho0, dx, density_kernel, dim, integrator=case["time"]["integrator"],
+    stepper = STEPPERS[ps["type"]](ps, rho0, dx, density_kernel, dim, integrator=case.time.integrator,
                                    parts=impl.stepper_parts(ps["type"]))
     return Simulation(state, settings, effects, constraints, case["time"], stepper, dx, walls=walls,
                       context_class=context_class, implementations=implementations, variant=variant)

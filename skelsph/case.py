@@ -24,7 +24,7 @@ from reference.effects import EFFECTS
 from reference.equation_of_state import EQUATIONS_OF_STATE
 from reference.integrate import INTEGRATORS
 from reference.params import Param, non_negative, positive
-from skelsph.schema import Case, CaseError, coerce, resolve_table  # noqa: F401 (Case: part of this API)
+from skelsph.schema import TABLE_SPECS, Case, CaseError, coerce, resolve_table  # noqa: F401 (Case: part of this API)
 from reference.smoothing_kernels import KERNELS
 
 from skelsph.guard import GUARD_SCHEMA
@@ -154,6 +154,10 @@ TOLERANCE_SCHEMA = {
     "invariant": Param("bool", False, doc="an invariant of the method (exact by construction: only broken code "
                        "fails it), shown as such and not counted as a physics gate"),
 }
+
+TABLE_SPECS.update({name: SCHEMA[name] for name in ("case", "time", "fluid", "sph", "domain", "boundary",
+                                                     "fluid_from_control", "pressure_solver")},
+                   guard=GUARD_SCHEMA)  # Case's typed tables (skelsph.schema.typed_table)
 
 TOP_LEVEL = ("case", "time", "fluid", "sph", "domain", "boundary", "obstacles", "fluid_blocks", "fluid_points",
              "fluid_from_control", "effects", "pressure_solver", "guard", "validation", "convergence", "tiers")

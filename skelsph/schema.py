@@ -8,7 +8,9 @@ resolved tables with the quantities derived from them (spacing, support radius),
 that every layer, the figures' readers included, may hold one. A Case is frozen, its tables too
 (``frozen``: dicts and lists that refuse changes, still dicts and lists to json, TOML and ==): every
 holder sees the case that was resolved; a changed case is loaded again with overrides, or built from
-``thawed(case.data)``.
+``thawed(case.data)``. Its tables of fixed keys are also typed: ``case.time.end``, ``case.sph.spacing``
+are fields of frozen dataclasses generated from their specs (``typed_table``; the specs are the case
+schema's, registered by skelsph.case in ``TABLE_SPECS``).
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, make_dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -168,6 +172,25 @@ def thawed(value):
     return value
 
 
+TABLE_SPECS: dict[str, dict[str, Param]] = {}  # the case tables of fixed keys, by name (skelsph.case fills it)
+_KIND_TYPES = {"float": float, "int": int, "bool": bool, "str": str, "vector": list, "floats": list, "strs": list,
+               "bools": list, "table": Mapping, "tables": list}
+
+
+@lru_cache(maxsize=None)
+def _table_class(name: str, fields: tuple[tuple[str, str], ...]) -> type:
+    title = "".join(part.title() for part in name.split("_"))
+    return make_dataclass(f"{title}Table", [(key, _KIND_TYPES.get(kind, Any)) for key, kind in fields], frozen=True)
+
+
+def typed_table(name: str, spec: dict[str, Param], values: Mapping):
+    """The resolved table ``values`` as a frozen dataclass generated from ``spec``: one field per key the
+    table holds (a case may drop one of its base's), annotated with its kind's Python type (a list or
+    table field holds the case's frozen value)."""
+    kinds = tuple((key, spec[key].kind if key in spec else "") for key in values)
+    return _table_class(name, kinds)(**values)
+
+
 @dataclass(frozen=True)
 class Case:
     """A resolved case: every key present, defaults filled, values checked; read-only (module doc)."""
@@ -179,6 +202,14 @@ class Case:
 
     def __post_init__(self):
         object.__setattr__(self, "data", frozen(self.data))
+
+    def __getattr__(self, name: str):
+        """A table of fixed keys, typed (``typed_table``): ``case.time.end``, ``case.pressure_solver.type``."""
+        spec = TABLE_SPECS.get(name)
+        table = self.data.get(name) if spec is not None else None  # ("data" has no spec: no recursion)
+        if table is None:
+            raise AttributeError(f"{type(self).__name__} has no attribute or typed table {name!r}")
+        return typed_table(name, spec, table)
 
     @property
     def dim(self) -> int:

@@ -85,3 +85,9 @@ def test_a_resolved_case_refuses_changes_and_thaws_into_a_copy():
     copied = thawed(case.data)
     copied["sph"]["spacing"] = 1.0
     assert case.spacing != 1.0 and copy.deepcopy(case.data) == case.data
+    # its tables of fixed keys are typed too: frozen dataclasses generated from the schema
+    assert case.time.end == case["time"]["end"] and case.sph.spacing == case.spacing
+    assert type(case.time).__name__ == "TimeTable" and case.pressure_solver.type == "weakly_compressible"
+    for change in (lambda: setattr(case.time, "end", 1.0), lambda: case.no_such_table):
+        with pytest.raises(AttributeError):
+            change()

@@ -54,6 +54,7 @@ nav:
           - dam_break_obstacle_3d: notes/cases/dam_break_obstacle_3d.md
           - dam_break_obstacle_3d_dfsph: notes/cases/dam_break_obstacle_3d_dfsph.md
           - droplet_oscillation_2d: notes/cases/droplet_oscillation_2d.md
+          - elliptical_drop_2d: notes/cases/elliptical_drop_2d.md
           - hand_liquid_3d_dfsph: notes/cases/hand_liquid_3d_dfsph.md
           - hand_liquid_3d_paper: notes/cases/hand_liquid_3d_paper.md
           - hand_smoke_3d_paper: notes/cases/hand_smoke_3d_paper.md

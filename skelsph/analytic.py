@@ -56,3 +56,38 @@ def couette_series(y, t, L, nu, V0, n_terms=2000):
     for n in range(1, n_terms + 1):
         u = u + 2.0 * V0 / (n * np.pi) * (-1) ** n * np.sin(n * np.pi * y / L) * np.exp(-nu * n**2 * np.pi**2 * t / L**2)
     return u
+
+
+def elliptical_drop(times, strain_rate: float):
+    """The elliptical drop (Monaghan 1994 §5): an inviscid, incompressible 2D patch, circular at t = 0,
+    in the linear field u = -A x, v = A y stays an ellipse; every fluid point moves by x = a(t) x0,
+    y = b(t) y0, with (Monaghan 1994 eq. 5.2-5.3, area a b = 1)
+
+        dA/dt = A^2 (a^2 - b^2) / (a^2 + b^2),   da/dt = -A a,   db/dt = A b,   A(0) = A0, a(0) = b(0) = 1.
+
+    Its kinetic energy, proportional to A^2 (a^2 + b^2), is constant. Returns (A in 1/s, a, b) at
+    ``times`` (s), integrated by scipy's DOP853 to a relative 1e-11."""
+    from scipy.integrate import solve_ivp
+
+    t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+
+    def rhs(_, y):
+        A, a, b = y
+        return [A * A * (a * a - b * b) / (a * a + b * b), -A * a, A * b]
+
+    sol = solve_ivp(rhs, (0.0, float(t.max(initial=0.0))), [strain_rate, 1.0, 1.0], method="DOP853",
+                    rtol=1e-11, atol=1e-13, dense_output=True)
+    A, a, b = sol.sol(t)
+    return A, a, b
+
+
+def artificial_viscosity_equivalent(alpha: float, smoothing_length: float, sound_speed: float, dim: int,
+                                    approaching_only: bool = True) -> float:
+    """The kinematic viscosity (m^2/s) that Monaghan's artificial viscosity (1992 eq. 4.1-4.2, Pi_ij with
+    mu_ij = h v_ij . r_ij / (r^2 + 0.01 h^2)) equals in the continuum limit: nu = alpha h c / (2 (d + 2))
+    when every pair carries it (Monaghan 2005, Rep. Prog. Phys. 68:1703, §5.?; the kernel drops out).
+    With the usual switch (only approaching pairs, v_ij . r_ij < 0) a linear strain or shear loses
+    exactly half: v_ij . r_ij changes sign when r_ij turns by 90 degrees, at the same magnitude, so an
+    isotropic neighbourhood's pairs split evenly between the two signs."""
+    nu = alpha * smoothing_length * sound_speed / (2.0 * (dim + 2))
+    return 0.5 * nu if approaching_only else nu

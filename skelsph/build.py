@@ -95,9 +95,20 @@ def block_points(block: dict, spacing: float, rng: np.random.Generator) -> np.nd
     return pts
 
 
+def block_centre(block: dict) -> np.ndarray:
+    return 0.5 * (np.asarray(block["lower"], float) + np.asarray(block["upper"], float))
+
+
 def block_velocity(block: dict, pts: np.ndarray) -> np.ndarray:
-    """Initial velocity of a block's particles: uniform, or the Taylor-Green vortex (2D; in 3D the
-    x-y field, uniform along z)."""
+    """Initial velocity of a block's particles: uniform; the Taylor-Green vortex (2D; in 3D the x-y
+    field, uniform along z); or the elliptical drop's strain u = -A (x - x_c), v = A (y - y_c) about the
+    block's centre (Monaghan 1994 §5; in 3D w = 0)."""
+    if block["velocity_field"] == "elliptical_drop":
+        A, c = block["strain_rate"], block_centre(block)
+        v = np.zeros_like(pts)
+        v[:, 0] = -A * (pts[:, 0] - c[0])
+        v[:, 1] = A * (pts[:, 1] - c[1])
+        return v
     if block["velocity_field"] == "taylor_green":
         U, k = block["field_amplitude"], 2.0 * np.pi / block["field_wavelength"]
         v = np.zeros_like(pts)
@@ -112,7 +123,15 @@ def block_mass_factor(block: dict, pts: np.ndarray, rest_density: float, sound_s
     the pressure p = -rho0 U^2 / 4 (cos(2 k x) + cos(2 k y)), k = 2 pi / L (Taylor & Green 1937), is put
     into the summation density through the masses, rho = rho0 + p / c^2 (the linearised equation of
     state: exact for the ideal gas, O(Ma^2) for Tait). Without it the vortex starts with uniform density
-    and sheds its pressure field as sound waves."""
+    and sheds its pressure field as sound waves. ``pressure_field = "elliptical_drop"`` is the circular
+    patch's exact pressure at t = 0, p = rho0 A^2 (R^2 - r^2) / 2: the strain's acceleration A^2 x is
+    balanced by -grad p / rho0 there, since dA/dt = 0 while the semi-axes are equal (Monaghan 1994)."""
+    if block["pressure_field"] == "elliptical_drop":
+        A, c = block["strain_rate"], block_centre(block)
+        R = 0.5 * (block["upper"][0] - block["lower"][0])
+        r2 = ((pts - c) ** 2).sum(axis=1)
+        p = 0.5 * rest_density * A * A * (R * R - r2)
+        return 1.0 + p / (rest_density * sound_speed**2)
     if block["pressure_field"] == "taylor_green":
         U, k = block["field_amplitude"], 2.0 * np.pi / block["field_wavelength"]
         p = -0.25 * rest_density * U * U * (np.cos(2.0 * k * pts[:, 0]) + np.cos(2.0 * k * pts[:, 1]))

@@ -109,14 +109,17 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "shape": Param("str", "box", doc="box, or ellipsoid (inscribed in the box)", choices=("box", "ellipsoid")),
         "jitter": Param("float", 0.0, doc="uniform random displacement, in spacings (seeded by case.seed)",
                         check=lambda v: None if 0 <= v < 0.5 else "must be in [0, 0.5)"),
-        "velocity_field": Param("str", "uniform", doc="uniform (velocity), or taylor_green: u = -U cos(2 pi x / L) "
-                                "sin(2 pi y / L), v = U sin(2 pi x / L) cos(2 pi y / L)",
-                                choices=("uniform", "taylor_green")),
+        "velocity_field": Param("str", "uniform", doc="uniform (velocity); taylor_green: u = -U cos(2 pi x / L) "
+                                "sin(2 pi y / L), v = U sin(2 pi x / L) cos(2 pi y / L); or elliptical_drop: "
+                                "u = -A (x - x_c), v = A (y - y_c) about the block's centre (Monaghan 1994)",
+                                choices=("uniform", "taylor_green", "elliptical_drop")),
         "field_amplitude": Param("float", 1.0, "m/s", "U of the velocity field", check=positive),
         "field_wavelength": Param("float", 1.0, "m", "L of the velocity field", check=positive),
-        "pressure_field": Param("str", "none", doc="initial pressure carried by the particle masses: none, or "
-                                "taylor_green p = -rho0 U^2 / 4 (cos(4 pi x / L) + cos(4 pi y / L))",
-                                choices=("none", "taylor_green")),
+        "strain_rate": Param("float", 1.0, "1/s", "A of the elliptical_drop velocity field", check=positive),
+        "pressure_field": Param("str", "none", doc="initial pressure carried by the particle masses: none; "
+                                "taylor_green p = -rho0 U^2 / 4 (cos(4 pi x / L) + cos(4 pi y / L)); or "
+                                "elliptical_drop p = rho0 A^2 (R^2 - r^2) / 2 (a circular block)",
+                                choices=("none", "taylor_green", "elliptical_drop")),
         "scalar_field": Param("str", "zero", doc="initial passive scalar: zero, or gaussian "
                               "A exp(-|x - c|^2 / (2 w^2))", choices=("zero", "gaussian")),
         "scalar_amplitude": Param("float", 1.0, doc="A"),
@@ -525,6 +528,14 @@ def _resolve_blocks(file: str, blocks: Any, out: dict, dim: int) -> list:
         for k in range(dim):
             if b["upper"][k] <= b["lower"][k]:
                 raise CaseError(file, f"fluid_blocks[{n}].upper", b["upper"], "each upper bound must exceed the lower bound")
+        if b["pressure_field"] == "elliptical_drop":  # the exact pressure at t = 0 holds for a circle in that field only
+            sides = [u - l for l, u in zip(b["lower"], b["upper"])]
+            if b["shape"] != "ellipsoid" or max(sides) - min(sides) > 1e-9 * max(sides):
+                raise CaseError(file, f"fluid_blocks[{n}].pressure_field", "elliptical_drop",
+                                "needs a circular block (shape = \"ellipsoid\" in a square box)")
+            if b["velocity_field"] != "elliptical_drop":
+                raise CaseError(file, f"fluid_blocks[{n}].pressure_field", "elliptical_drop",
+                                f"balances the elliptical_drop velocity field, not {b['velocity_field']!r}")
         resolved.append(b)
     return resolved
 

@@ -426,6 +426,8 @@ FIGURE_CAPTIONS = {
     "diffusion": "Diffusion of a Gaussian: particles and py-pde grid against the exact solution.",
     "advection": "Advection: py-pde grids against particles, with mass and peak loss.",
     "taylor_green": "Taylor-Green vortex: maximum speed and kinetic-energy decay against the exact rate.",
+    "elliptical_drop": "Elliptical drop (Monaghan 1994): the stretches against the exact ODE, and the energy lost "
+                       "against the artificial viscosity's equivalent-viscosity dissipation.",
     "control_shapes": "Control runs: final fluid against the last keyframe's target, and IoU over time "
                       "(dashed: the same case without control)."}
 

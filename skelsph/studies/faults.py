@@ -52,6 +52,9 @@ FAULTS = (
     Fault("surface_tension_halved", "the surface tension coefficient halved in the force (a factor-2 slip; the "
           "Rayleigh period takes sigma from [validation])", "droplet_oscillation_2d",
           {"effects.surface_tension_mueller2003.surface_tension": 1.645}, ("period_rel_error",)),
+    Fault("artificial_viscosity_doubled", "artificial viscosity alpha doubled (0.05 -> 0.1) in the elliptical "
+          "drop's effect (the predicted dissipation takes alpha from [validation])", "elliptical_drop_2d",
+          {"effects.artificial_viscosity_monaghan1992.alpha": 0.1}, ("dissipation_ratio",)),
     Fault("no_shape_force", "the skeletal row's RBF shape force left out (W_f = 0): attraction and velocity alone",
           "sphere_keyframe_2d", {"effects.skeletal_control.field_weight": 0.0}, ("iou", "inside_fraction")),
 )
@@ -75,9 +78,10 @@ BLIND_SPOTS = (  # run and reported like the others; expected to pass their gate
           {"effects.surface_tension_mueller2003.divergence": "kernel_mass"},
           why_not="at the coarse tier (R/dx = 8) its weak tension leaves the period 3.9 % long, inside the 10 % gate; "
           "the fine tier (R/dx = 16) fails it at 12.5 %, and tests/reference/test_forces.py catches the curvature itself"),
-    Fault("artificial_viscosity_doubled", "artificial viscosity alpha doubled (dam break)", "dam_break_2d",
+    Fault("artificial_viscosity_doubled_dam_break", "artificial viscosity alpha doubled (dam break)", "dam_break_2d",
           {"effects.artificial_viscosity_monaghan1992.alpha": 0.04},
-          why_not="alpha 0.02 -> 0.04 changes the front by less than the experiment's scatter"),
+          why_not="alpha 0.02 -> 0.04 changes the front by less than the experiment's scatter; "
+          "elliptical_drop_2d's energy gate catches it (artificial_viscosity_doubled)"),
 )
 
 

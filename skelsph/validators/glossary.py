@@ -79,6 +79,14 @@ METRICS: dict[str, tuple[str, str]] = {
     "period": ("s", "the droplet's measured oscillation period"),
     "rayleigh_period": ("s", "Rayleigh's (Lamb's) period of the n = 2 mode"),
     "deformation_amplitude_ratio": ("1", "last half-period's deformation peak / the first one"),
+    # elliptical_drop_exact
+    "semi_axis_rel_error": ("1", "max over time of |a_fit / a_exact - 1| and |b_fit / b_exact - 1|, the stretches "
+                            "fitted to the particles"),
+    "position_rms_error": ("spacings", "RMS distance of the particles from the exact map (a x0, b y0) at the end / dx"),
+    "area_change": ("1", "a_fit b_fit - 1 at the end (the exact drop keeps a b = 1)"),
+    "energy_loss": ("1", "1 - E(t_end) / E(0) of the kinetic plus elastic energy (the exact drop keeps it)"),
+    "energy_loss_predicted": ("1", "the artificial viscosity's equivalent-viscosity dissipation over the run / E(0)"),
+    "dissipation_ratio": ("1", "energy_loss / energy_loss_predicted"),
     # taylor_green_decay
     "umax_rel_error": ("1", "|u|_max / U against the exact decay at the check time"),
     "energy_rel_error": ("1", "kinetic energy against the exact decay at the check time"),

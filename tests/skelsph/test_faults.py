@@ -1,6 +1,6 @@
 """Fault injection: each plausible bug in skelsph.studies.faults.FAULTS (wrong integrator, wrong gravity,
-a truncated wall, free-slip walls, wrong viscosity, halved surface tension, control without its shape force)
-makes its case FAIL its gates, and a metric it was written for is among those that fail."""
+a truncated wall, free-slip walls, wrong viscosity, halved surface tension, doubled artificial viscosity,
+control without its shape force) makes its case FAIL its gates, and a metric it was written for is among those that fail."""
 
 import pytest
 

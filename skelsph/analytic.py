@@ -59,9 +59,9 @@ def couette_series(y, t, L, nu, V0, n_terms=2000):
 
 
 def elliptical_drop(times, strain_rate: float):
-    """The elliptical drop (Monaghan 1994 §5): an inviscid, incompressible 2D patch, circular at t = 0,
-    in the linear field u = -A x, v = A y stays an ellipse; every fluid point moves by x = a(t) x0,
-    y = b(t) y0, with (Monaghan 1994 eq. 5.2-5.3, area a b = 1)
+    """The elliptical drop (Monaghan 1994, J. Comput. Phys. 110:399): an inviscid, incompressible 2D
+    patch, circular at t = 0, in the linear field u = -A x, v = A y stays an ellipse; every fluid point
+    moves by x = a(t) x0, y = b(t) y0, with (area a b = 1)
 
         dA/dt = A^2 (a^2 - b^2) / (a^2 + b^2),   da/dt = -A a,   db/dt = A b,   A(0) = A0, a(0) = b(0) = 1.
 
@@ -85,7 +85,7 @@ def artificial_viscosity_equivalent(alpha: float, smoothing_length: float, sound
                                     approaching_only: bool = True) -> float:
     """The kinematic viscosity (m^2/s) that Monaghan's artificial viscosity (1992 eq. 4.1-4.2, Pi_ij with
     mu_ij = h v_ij . r_ij / (r^2 + 0.01 h^2)) equals in the continuum limit: nu = alpha h c / (2 (d + 2))
-    when every pair carries it (Monaghan 2005, Rep. Prog. Phys. 68:1703, §5.?; the kernel drops out).
+    when every pair carries it (Monaghan 2005, Rep. Prog. Phys. 68:1703; the kernel drops out).
     With the usual switch (only approaching pairs, v_ij . r_ij < 0) a linear strain or shear loses
     exactly half: v_ij . r_ij changes sign when r_ij turns by 90 degrees, at the same magnitude, so an
     isotropic neighbourhood's pairs split evenly between the two signs."""

@@ -102,7 +102,7 @@ def block_centre(block: dict) -> np.ndarray:
 def block_velocity(block: dict, pts: np.ndarray) -> np.ndarray:
     """Initial velocity of a block's particles: uniform; the Taylor-Green vortex (2D; in 3D the x-y
     field, uniform along z); or the elliptical drop's strain u = -A (x - x_c), v = A (y - y_c) about the
-    block's centre (Monaghan 1994 §5; in 3D w = 0)."""
+    block's centre (Monaghan 1994; in 3D w = 0)."""
     if block["velocity_field"] == "elliptical_drop":
         A, c = block["strain_rate"], block_centre(block)
         v = np.zeros_like(pts)

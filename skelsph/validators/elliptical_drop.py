@@ -10,6 +10,7 @@ import numpy as np
 
 from reference.params import Param, positive
 from skelsph import analytic
+from skelsph.schema import CaseError
 from skelsph.plotting import load_run, pyplot
 
 from .base import Validator, figure_for, register
@@ -18,8 +19,8 @@ from .base import Validator, figure_for, register
 @register
 class EllipticalDropExact(Validator):
     """A 2D circular patch of radius R in the strain u = -A0 x, v = A0 y, with no gravity and a free
-    surface (Monaghan 1994 §5). Inviscid and incompressible, each particle moves by x = a(t) x0,
-    y = b(t) y0 (skelsph.analytic.elliptical_drop), and the mechanical energy is constant.
+    surface (Monaghan 1994, J. Comput. Phys. 110:399). Inviscid and incompressible, each particle moves
+    by x = a(t) x0, y = b(t) y0 (skelsph.analytic.elliptical_drop), and the mechanical energy is constant.
 
     The stretches are fitted to the particles by least squares about the centre of mass, a_fit =
     sum m x x0 / sum m x0^2 (b_fit likewise), so the lattice's own outline does not enter.
@@ -27,8 +28,9 @@ class EllipticalDropExact(Validator):
       semi_axis_rel_error       max over the observations of |a_fit / a - 1|, |b_fit / b - 1|
       position_rms_error        RMS of |x_i - x_i,exact| at the end, in spacings (reported)
       area_change               a_fit b_fit - 1 at the end (reported)
-      energy_loss               1 - E(t_end) / E(0), E = kinetic + elastic energy (ideal gas EOS:
-                                e(rho) = k (ln(rho / rho0) + rho0 / rho - 1) per unit mass)
+      energy_loss               1 - E(t_end) / E(0), E = kinetic + elastic energy (the ideal-gas EOS
+                                p = k (rho - rho0): e(rho) = int p / rho^2 = k (ln(rho / rho0) + rho0 / rho - 1)
+                                per unit mass, 0 below rho0 where the EOS clamps)
       energy_loss_predicted     the artificial viscosity's continuum dissipation over the run, 4 rho0 nu A^2
                                 per unit area (2 mu S:S for this strain), nu its equivalent viscosity
                                 (analytic.artificial_viscosity_equivalent), A(t) the exact one, over E(0):
@@ -47,6 +49,10 @@ class EllipticalDropExact(Validator):
 
     def __init__(self, params, case):
         super().__init__(params, case)
+        eos = case["fluid"]["eos"]
+        if eos["type"] != "ideal_gas" or eos.get("background_pressure", 0.0) != 0.0:
+            raise CaseError(case.file, "fluid.eos", dict(eos), "the elliptical drop's energy budget has the elastic "
+                            "energy of the ideal_gas EOS without a background pressure only")
         self.initial = None  # (positions relative to the centre of mass, masses)
 
     def _relative(self, sim):
@@ -62,10 +68,11 @@ class EllipticalDropExact(Validator):
         m, rho, v = st.mass[f], st.density[f], st.velocity[f]
         kinetic = 0.5 * float(np.sum(m * (v * v).sum(1)))
         eos = sim.settings.eos
-        if getattr(eos, "name", "") != "ideal_gas":  # only the linear EOS's elastic energy is written here
-            return kinetic
         rho0, k = eos.rest_density, eos.stiffness
-        return kinetic + float(np.sum(m * k * (np.log(rho / rho0) + rho0 / rho - 1.0)))
+        e = k * (np.log(rho / rho0) + rho0 / rho - 1.0)
+        if eos.clamp_negative:
+            e = np.where(rho >= rho0, e, 0.0)
+        return kinetic + float(np.sum(m * e))
 
     def observe(self, sim):
         x, m = self._relative(sim)

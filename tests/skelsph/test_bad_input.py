@@ -103,6 +103,25 @@ def test_case_file_errors_name_file_key_and_value(tmp_path, capsys, text_edit, k
     assert line.startswith("error: ") and "bad.toml: key " in line and f"'{key}'" in line, line
 
 
+ELLIPTICAL_DROP = (CASES_DIR / "elliptical_drop_2d.toml").read_text()
+
+
+@pytest.mark.parametrize("old, new, problem", [
+    ("upper = [1.0, 1.0]", "upper = [1.0, 0.5]", "circular block"),  # an ellipse: the pressure is not its exact one
+    ('velocity_field = "elliptical_drop"', 'velocity_field = "uniform"', "balances the elliptical_drop velocity field"),
+])
+def test_elliptical_drop_pressure_needs_its_circle_and_field(tmp_path, capsys, old, new, problem):
+    line = refused(tmp_path, capsys, replace(ELLIPTICAL_DROP, old, new))
+    assert "bad.toml: key 'fluid_blocks[0].pressure_field'" in line and "elliptical_drop" in line and problem in line, line
+
+
+def test_elliptical_drop_energy_needs_the_ideal_gas(tmp_path, capsys):
+    text = replace(ELLIPTICAL_DROP, 'eos = { type = "ideal_gas", stiffness = 1.96e6 }',
+                   'eos = { type = "tait", sound_speed = 1400.0 }')
+    line = refused(tmp_path, capsys, text)
+    assert "bad.toml: key 'fluid.eos'" in line and "ideal_gas" in line, line
+
+
 def test_overrides_and_resume_errors(tmp_path, capsys):
     line = refused(tmp_path, capsys, ISOLATED, "--set", "sph.nokey=1")
     assert "names no key" in line
